@@ -1,0 +1,1 @@
+"""Subcommands of ``harness``: one module per command, each with ``register(subparsers)``."""

@@ -1,0 +1,52 @@
+"""Command-line options that build an `EKTModel` (shared by ``solve`` and ``theta-max``)."""
+
+from __future__ import annotations
+
+import argparse
+
+from continuum.model import M_PERIODIC, M_SIDEWALLS, EKTModel
+
+
+def add_model_args(p: argparse.ArgumentParser, theta: bool = True) -> None:
+    g = p.add_argument_group("model (units d = rho_p = g = 1)")
+    g.add_argument("--en", type=float, required=True, help="normal restitution e_n, 0 < e_n <= 1")
+    if theta:
+        g.add_argument("--theta", type=float, required=True, help="inclination in degrees, 0 < theta < 90")
+    g.add_argument("--mu", type=float, default=0.45, help="particle friction mu (default 0.45)")
+    g.add_argument("--nu-c", type=float, default=0.59, help="singular solid fraction of g0 (default 0.59)")
+    g.add_argument("--holdup", type=float, default=None,
+                   help=f"mass hold-up M per basal area, rho_p d (default {M_PERIODIC:.3f}; {M_SIDEWALLS:.3f} with --sidewalls)")
+    g.add_argument("--sidewalls", action="store_true", help="include the sidewall friction term 2(mu_w/l_y) p (eq. 19)")
+    g.add_argument("--mu-w", type=float, default=0.15, help="effective sidewall friction (default 0.15)")
+    g.add_argument("--l-y", type=float, default=66.0, help="channel width in d (default 66)")
+    g.add_argument("--classic-kt", action="store_true", help="classic kinetic theory: L = d, eps = e_n")
+    g.add_argument("--nu-f", type=float, default=0.64, help="nu_f in f0 (eq. 29; default 0.64 as printed, variant = nu_c)")
+    g.add_argument("--richman-p", choices=("printed", "rederived"), default="printed",
+                   help="prefactor P of Richman's slip condition (eq. 39)")
+    g.add_argument("--L-floor", type=float, default=None, help="variant: floor L >= L_floor (d) on the correlation length")
+    g.add_argument("--top-scale", type=float, default=1.0, help="variant: scale factor on the ballistic-layer values (eqs. 36-38)")
+    g.add_argument("--base", choices=("richman", "measured"), default="richman", help="base condition")
+    g.add_argument("--u-b", type=float, default=None, help="measured base slip velocity (with --base measured)")
+    g.add_argument("--Q-b", type=float, default=None, help="measured base energy flux (with --base measured)")
+
+
+def model_from_args(args: argparse.Namespace, theta_deg: float | None = None) -> EKTModel:
+    holdup = args.holdup if args.holdup is not None else (M_SIDEWALLS if args.sidewalls else M_PERIODIC)
+    return EKTModel(
+        en=args.en,
+        theta_deg=theta_deg if theta_deg is not None else args.theta,
+        mu=args.mu,
+        nu_c=args.nu_c,
+        holdup=holdup,
+        sidewalls=args.sidewalls,
+        mu_w=args.mu_w,
+        l_y=args.l_y,
+        correlation=not args.classic_kt,
+        nu_f=args.nu_f,
+        richman_P=args.richman_p,
+        L_floor=args.L_floor,
+        top_scale=args.top_scale,
+        base=args.base,
+        u_b_measured=args.u_b,
+        Q_b_measured=args.Q_b,
+    )

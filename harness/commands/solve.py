@@ -1,0 +1,66 @@
+"""``harness solve``: one continuum solve of steady chute flow by a chosen route."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+
+from continuum import routes
+from continuum.result import SolveResult
+
+from ._model_args import add_model_args, model_from_args
+
+
+def register(sub) -> None:
+    p = sub.add_parser(
+        "solve",
+        help="solve steady EKT chute flow by one route (algebraic, bvp, fipy)",
+        description="Solve steady, fully developed EKT chute flow. Units d = rho_p = g = 1: z and h "
+        "in d, u in (g d)^1/2, T in g d, s and p in rho_p g d, Q in rho_p (g d)^3/2. The JSON "
+        "object has status ('ok' | 'no_steady_state' | 'diverged' | 'invalid_input'), route, h, "
+        "nu_b, nu_max, T_b, u_b, u_top, wall_s (basal shear stress s(z_b)) and route extras.",
+    )
+    p.add_argument("--route", choices=sorted(routes.ROUTES), default="algebraic", help="continuum route")
+    add_model_args(p)
+    p.add_argument("--inversion", choices=("dense", "full"), default="dense",
+                   help="algebraic route: nu from eq. 45 (dense) or the full s/p relation")
+    p.add_argument("--tol", type=float, default=None, help="bvp/fipy: solver tolerance (route default if unset)")
+    p.add_argument("--cells", type=int, default=None, help="fipy: number of cells")
+    p.add_argument("--json", action="store_true", help="print one JSON object")
+    p.add_argument("--out", default=None, help="directory for profile.csv (z, nu, s, u, Q, T, p) and result.json")
+    p.set_defaults(func=run)
+
+
+def _options(args: argparse.Namespace) -> dict:
+    if args.route == "algebraic":
+        return {"inversion": args.inversion}
+    opts = {}
+    if args.tol is not None:
+        opts["tol"] = args.tol
+    if args.route == "fipy" and args.cells is not None:
+        opts["cells"] = args.cells
+    return opts
+
+
+def run(args: argparse.Namespace) -> int:
+    try:
+        model = model_from_args(args)
+    except ValueError as exc:
+        if not args.json:
+            raise
+        res = SolveResult("invalid_input", str(exc), args.route)
+        print(json.dumps(res.summary(), indent=2))
+        print(f"harness solve: error: {exc}", file=sys.stderr)
+        return 2
+    res = routes.solve(args.route, model, **_options(args))
+    if args.out:
+        res.write(args.out)
+    if args.json:
+        print(json.dumps(res.summary(), indent=2))
+    else:
+        s = res.summary()
+        print(f"{s['route']}: {s['status']} - {s['message']}")
+        if s["h"] is not None:
+            print("  " + "  ".join(f"{k}={s[k]:.5g}" for k in ("h", "nu_b", "nu_max", "T_b", "u_b", "u_top", "wall_s")))
+    return 2 if res.status == "invalid_input" else 0

@@ -1,0 +1,1 @@
+"""Validation: scenario set, comparisons and report."""

@@ -1,0 +1,1 @@
+"""Generated YADE scripts: templates and the generator."""

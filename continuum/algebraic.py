@@ -96,7 +96,7 @@ def nu_eq45(model: EKTModel) -> float | None:
     if den == 0:
         return None
     nu = (b * c.NU_CORR + a * nu_c / t2 - nu_c) / den
-    return nu if c.NU_CORR <= nu < nu_c else None
+    return float(nu) if c.NU_CORR <= nu < nu_c else None
 
 
 def nu_full(model: EKTModel, n_scan: int = 400) -> float | None:

@@ -77,7 +77,7 @@ def check_mu(mu: float) -> float:
 # ---------------------------------------------------------------- restitution
 def epsilon(en: float, mu: float) -> float:
     """Effective restitution ε = e_n − (3/2) μ exp(−3μ) of frictional spheres (eq. 27)."""
-    return check_en(en) - 1.5 * check_mu(mu) * np.exp(-3.0 * mu)
+    return float(check_en(en) - 1.5 * check_mu(mu) * np.exp(-3.0 * mu))
 
 
 # ---------------------------------------------------------------- radial distribution

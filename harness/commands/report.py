@@ -1,0 +1,29 @@
+"""``harness report``: rebuild report/index.html from cached results only (computes nothing)."""
+
+from __future__ import annotations
+
+import argparse
+import json
+
+from .validate import add_common, config_from_args
+
+
+def register(sub) -> None:
+    p = sub.add_parser("report", help="rebuild the report from cached results only",
+                       description="Rebuild report/index.html from the stage cache of earlier "
+                       "`harness validate` runs; nothing is computed. Units d = rho_p = g = 1.")
+    add_common(p)
+    p.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    from validation import assemble, pipeline
+
+    cfg = config_from_args(args)
+    results = pipeline.run_validate(None, cfg, cache_only=True)
+    index = assemble.build(results, cfg.out)
+    if args.json:
+        print((cfg.out / "summary.json").read_text())
+    else:
+        print(f"report: {index}")
+    return 0

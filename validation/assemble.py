@@ -1,0 +1,179 @@
+"""Turn the pipeline's results into figures, tables and ``report/index.html``."""
+
+from __future__ import annotations
+
+import html
+import json
+import math
+import subprocess
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from harness import __version__
+
+from . import claims, figures, report
+
+
+def _git_commit() -> str:
+    try:
+        return subprocess.run(["git", "rev-parse", "--short", "HEAD"], capture_output=True, text=True,
+                              cwd=Path(__file__).parent, timeout=10).stdout.strip() or "unknown"
+    except (OSError, subprocess.SubprocessError):
+        return "unknown"
+
+
+def _status_rows(results: dict[str, Any]) -> list[dict[str, Any]]:
+    rows = []
+    for sid, e in results["scenarios"].items():
+        d = e.get("dem") or {}
+        row = {"scenario": sid, "effects": ", ".join(e["scenario"].get("effects", [])),
+               "DEM": d.get("status"), "DEM wall s": d.get("wall_s"), "DEM u_b": d.get("u_b"), "DEM Q_b": d.get("Q_b"),
+               "DEM nu core": d.get("nu_core")}
+        for r, v in e.get("routes", {}).items():
+            row[r] = v.get("status")
+            row[f"{r} h"] = v.get("h")
+            row[f"{r} u_b"] = v.get("u_b")
+        rows.append(row)
+    return rows
+
+
+def _error_rows(results: dict[str, Any]) -> list[dict[str, Any]]:
+    rows = []
+    for sid, e in results["scenarios"].items():
+        for route, regs in (e.get("errors") or {}).items():
+            for reg, fields in regs.items():
+                for f, v in fields.items():
+                    rows.append({"scenario": sid, "route": route, "region": reg, "field": f, "rms": v["rms"],
+                                 "rel_rms": v["rel_rms"], "mean (model−DEM)": v["mean"], "coverage": v["coverage"]})
+    return rows
+
+
+def _messages(results: dict[str, Any]) -> list[dict[str, Any]]:
+    rows = []
+    for sid, e in results["scenarios"].items():
+        for stage, v in [("DEM", e.get("dem") or {})] + list(e.get("routes", {}).items()):
+            if v.get("status") not in ("ok", None):
+                rows.append({"scenario": sid, "stage": stage, "status": v.get("status"), "message": v.get("message")})
+    return rows
+
+
+def build(results: dict[str, Any], out_dir: Path) -> Path:
+    """Write every figure (PNG + CSV), every table (JSON + CSV) and ``index.html`` under ``out_dir``."""
+    out_dir = Path(out_dir)
+    fig_dir = out_dir / "figures"
+    fig_dir.mkdir(parents=True, exist_ok=True)
+    sections: list[tuple[str, str]] = []
+
+    # Claims first: it is what a referee reads.
+    ctab = claims.claims_table(results)
+    report.write_table(out_dir, "claims", ctab)
+    sections.append(("The paper's claims", report.table_html(ctab, ["id", "claim", "evidence", "verdict", "why"], "verdict")))
+
+    st = _status_rows(results)
+    report.write_table(out_dir, "status", st)
+    cols = list(st[0].keys()) if st else []
+    sections.append(("Scenarios and route status", report.table_html(st, cols)))
+
+    # Profiles per scenario (paper Figs. 6, 7, 10).
+    body = []
+    for sid, e in results["scenarios"].items():
+        dem = e.get("dem") or {}
+        prof = dem.get("profile")
+        dem_data = None if prof is None else {k: np.asarray(prof[k]) for k in prof.columns}
+        route_profiles = {r: v.get("profile") for r, v in e.get("routes", {}).items()}
+        notes = {r: f"{v.get('status')}" for r, v in e.get("routes", {}).items() if v.get("profile") is None}
+        if prof is None:
+            notes["DEM"] = str(dem.get("status"))
+        png = fig_dir / f"profiles_{sid}.png"
+        figures.plot_profiles(png, f"{sid}: " + ", ".join(e["scenario"].get("effects", [])), dem_data, route_profiles, notes=notes)
+        body.append(report.figure_html(png, f"{sid}: ν, T, u against z.", out_dir))
+    sections.append(("Profiles (paper Figs. 6, 7, 10)", "".join(body)))
+
+    errs = _error_rows(results)
+    report.write_table(out_dir, "errors", errs)
+    core = [r for r in errs if r["region"] == "core"]
+    sections.append(("Error norms against DEM", "<p>RMS of model − DEM per region (base: z < 4.5 d; top: the 3 d below the DEM "
+                     "free surface; core: between). All regions are in errors.csv.</p>" +
+                     report.table_html(core, ["scenario", "route", "field", "rms", "rel_rms", "mean (model−DEM)", "coverage"])))
+
+    agree = [{"scenario": s, **e["bvp_vs_fipy"]} for s, e in results["scenarios"].items() if e.get("bvp_vs_fipy")]
+    report.write_table(out_dir, "bvp_vs_fipy", agree)
+    sections.append(("BVP vs FiPy agreement", report.table_html(agree, ["scenario", "nu", "T", "u", "dh"]) if agree else
+                     "<p>No scenario where both continuum routes returned a profile.</p>"))
+
+    # Fig. 5: p/T vs ν at two CG widths.
+    body = []
+    for sid, e in results["scenarios"].items():
+        profs = (e.get("dem") or {}).get("profiles") or {}
+        if "w1" in profs and "w01" in profs and not e["scenario"]["sidewalls"]:
+            png = fig_dir / f"pressure_ratio_{sid}.png"
+            figures.plot_pressure_ratio(png, e["scenario"]["en"], {1.0: profs["w1"], 0.1: profs["w01"]})
+            body.append(report.figure_html(png, f"{sid}: p/(ρ_p T) against ν at w = 1 d and 0.1 d, with f1 (eq. 21); "
+                                           "filled symbols: base region z < 4.5 d.", out_dir))
+    sections.append(("Pressure and temperature (paper Fig. 5)", "".join(body) or "<p>No DEM profiles.</p>"))
+
+    # Fig. 9: s/p with sidewalls.
+    fits = results.get("wall_fits", [])
+    if fits:
+        png = fig_dir / "stress_ratio_walls.png"
+        figures.plot_stress_ratio(png, [dict(label=f["scenario"], z=f["z"], s_over_p=f["s_over_p"], theta_deg=f["theta"],
+                                             h=f["h"], l_y=f["l_y"], mu_w=f["mu_w"]) for f in fits])
+        report.write_table(out_dir, "wall_friction", [{k: f[k] for k in ("scenario", "en", "theta", "mu_w", "mu_w_se")} for f in fits])
+        sections.append(("Sidewalls: s/p and μ_w (paper Fig. 9, eq. 51)", report.figure_html(png, "Spanwise-averaged core s/p with "
+                         "the fitted eq. 51.", out_dir) + report.table_html(fits, ["scenario", "en", "theta", "mu_w", "mu_w_se"])))
+    else:
+        sections.append(("Sidewalls: s/p and μ_w (paper Fig. 9, eq. 51)", "<p>No sidewall DEM run in this sweep.</p>"))
+
+    # Fig. 8: measured base values.
+    mb = results.get("measured_base") or {}
+    r26 = mb.get("26")
+    if r26:
+        e = results["scenarios"].get("en0.7-th26", {})
+        prof = (e.get("dem") or {}).get("profile")
+        dem_data = None if prof is None else {k: np.asarray(prof[k]) for k in prof.columns}
+        png = fig_dir / "measured_base_en0.7-th26.png"
+        alg = (e.get("routes") or {}).get("algebraic", {}).get("profile")
+        figures.plot_profiles(png, f"e_n = 0.7, θ = 26°, base u_b = {mb['u_b']}, Q_b = {mb['Q_b']} imposed (BVP: {r26.get('status')})",
+                              dem_data, {"bvp_measured_base": r26.get("profile"), "algebraic": alg})
+        txt = "; ".join(f"θ = {k}°: {html.escape(str(v.get('status')))} — {html.escape(str(v.get('message', ''))[:200])}"
+                        for k, v in mb.items() if isinstance(v, dict))
+        sections.append(("BVP with measured base values (paper Fig. 8)", report.figure_html(png, "BVP with the DEM-measured base "
+                         "values of the paper.", out_dir) + f"<p>{txt}</p>"))
+
+    # Existence map.
+    ex = results.get("existence") or []
+    if ex:
+        dem_pts = [{"en": e["scenario"]["en"], "theta": e["scenario"]["theta"], "status": (e.get("dem") or {}).get("status")}
+                   for e in results["scenarios"].values() if not e["scenario"]["sidewalls"]]
+        png = fig_dir / "existence.png"
+        figures.plot_existence(png, [{**r, "theta_lo": r.get("theta_lo", r.get("theta_min_tried"))} for r in ex], dem_pts)
+        report.write_table(out_dir, "existence", ex)
+        sections.append(("Existence map θ_max(e_n)", report.figure_html(png, "Largest inclination with a steady solution per "
+                         "route, and the DEM's steady cases.", out_dir) + report.table_html(ex, ["route", "en", "theta_max", "limit", "wall_s"])))
+
+    # Accuracy vs cost.
+    cost = results.get("cost") or []
+    report.write_table(out_dir, "cost", cost)
+    if cost:
+        png = fig_dir / "accuracy_vs_cost.png"
+        figures.plot_cost(png, cost)
+        sections.append(("Accuracy against cost", report.figure_html(png, "Error against wall time, measured in this run.", out_dir)
+                         + report.table_html(cost, ["route", "knob", "value", "wall_s", "error", "error_kind", "status", "case"])))
+    else:
+        sections.append(("Accuracy against cost", "<p>No cost measurements in this sweep.</p>"))
+
+    msgs = _messages(results)
+    sections.append(("Failures and non-ok verdicts", report.table_html(msgs, ["scenario", "stage", "status", "message"]) if msgs
+                     else "<p>None.</p>"))
+
+    meta = {"code version": f"ekt-harness {__version__} ({_git_commit()})", "fidelity": results.get("fidelity"),
+            "DEM engine": results.get("engine"), "routes": ", ".join(results.get("routes", []))}
+    index = report.render(out_dir, sections, meta)
+    summary = {"report": str(index), "claims": [{k: r[k] for k in ("id", "verdict")} for r in ctab],
+               "scenarios": {s: {"dem": (e.get("dem") or {}).get("status"),
+                                 **{r: v.get("status") for r, v in e.get("routes", {}).items()}}
+                             for s, e in results["scenarios"].items()}}
+    report.atomic_write_text(out_dir / "summary.json", json.dumps(summary, indent=2) + "\n")
+    return index

@@ -1,0 +1,193 @@
+"""The paper's claims (``ekt_equations.md``, "What the paper reports"), each confronted with our
+evidence and given a verdict: "reproduced", "not reproduced" or "not tested" (with why).
+
+Each ``claim_*`` function takes the pipeline's results (plain dicts, see `validation.pipeline`)
+and returns a row ``{"id", "claim", "evidence", "verdict", "why"}``. The tolerances used for a
+verdict are stated in the row's ``why`` so a reader can disagree with them.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any, Callable, Mapping
+
+import numpy as np
+
+from continuum import constitutive as c
+
+from . import compare
+
+VERDICTS = ("reproduced", "not reproduced", "not tested")
+Results = Mapping[str, Any]
+
+
+def _row(cid: str, claim: str, evidence: str, verdict: str, why: str) -> dict[str, str]:
+    assert verdict in VERDICTS
+    return {"id": cid, "claim": claim, "evidence": evidence, "verdict": verdict, "why": why}
+
+
+def _periodic(results: Results, en: float, theta: float) -> Mapping[str, Any] | None:
+    for s in results.get("scenarios", {}).values():
+        sc = s["scenario"]
+        if not sc["sidewalls"] and abs(sc["en"] - en) < 1e-9 and abs(sc["theta"] - theta) < 1e-9 and not sc.get("test_only"):
+            return s
+    return None
+
+
+def _route_status(results: Results, route: str, en: float, theta: float) -> str | None:
+    s = _periodic(results, en, theta)
+    if s is None or route not in s.get("routes", {}):
+        return None
+    return s["routes"][route].get("status")
+
+
+def claim_existence_full(results: Results) -> dict[str, str]:
+    claim = ("Full EKT has steady solutions for e_n = 0.5 at 24°, 26°, 28°, but for e_n = 0.7 only up "
+             "to slightly above 24°.")
+    st = {(en, th): _route_status(results, "bvp", en, th) for en in (0.5, 0.7) for th in (24, 26, 28)}
+    tm = {r["en"]: r.get("theta_max") for r in results.get("existence", []) if r.get("route") == "bvp"}
+    if any(v is None for v in st.values()):
+        return _row("1a", claim, "BVP not run on every paper case", "not tested", "missing BVP results")
+    ev = "; ".join(f"e_n={en}, θ={th}°: {v}" for (en, th), v in st.items())
+    if tm:
+        ev += "; θ_max(BVP): " + ", ".join(f"e_n={k}: {('%.1f°' % v) if v is not None else 'none found'}" for k, v in sorted(tm.items()))
+    paper = {(0.5, 24): "ok", (0.5, 26): "ok", (0.5, 28): "ok", (0.7, 24): "ok", (0.7, 26): "no_steady_state",
+             (0.7, 28): "no_steady_state"}
+    same = all(st[k] == v for k, v in paper.items())
+    return _row("1a", claim, ev, "reproduced" if same else "not reproduced",
+                "the verdict compares the BVP status at the six paper cases with the paper's map "
+                "(ok at all e_n = 0.5 angles and e_n = 0.7 at 24°; none at 26°, 28° for e_n = 0.7)")
+
+
+def claim_existence_algebraic(results: Results) -> dict[str, str]:
+    claim = "The algebraic approximation has solutions at all three angles."
+    st = {(en, th): _route_status(results, "algebraic", en, th) for en in (0.5, 0.6, 0.7) for th in (24, 26, 28)}
+    known = {k: v for k, v in st.items() if v is not None}
+    if not known:
+        return _row("1b", claim, "algebraic route not run", "not tested", "missing results")
+    ev = ", ".join(f"({en}, {th}°): {v}" for (en, th), v in sorted(known.items()))
+    ok = all(v == "ok" for v in known.values())
+    return _row("1b", claim, ev, "reproduced" if ok else "not reproduced",
+                f"{len(known)} of 9 paper cases without sidewalls solved by eq. 45 and eqs. 46–50")
+
+
+def claim_measured_base(results: Results) -> dict[str, str]:
+    claim = ("With the DEM-measured base values (e_n = 0.7, θ = 26°) a solution exists, but ν increases "
+             "toward the base, unlike DEM; no solution above 26° even then.")
+    mb = results.get("measured_base")
+    if not mb:
+        return _row("2", claim, "measured-base BVP not run", "not tested", "missing results")
+    r26, r28 = mb.get("26"), mb.get("28")
+    if r26 is None:
+        return _row("2", claim, "measured-base BVP at 26° missing", "not tested", "missing results")
+    ev = f"BVP with u_b = {mb.get('u_b')}, Q_b = {mb.get('Q_b')} at 26°: {r26['status']}"
+    verdict = "not reproduced"
+    if r26["status"] == "ok":
+        nu = np.asarray(r26["profile"]["nu"], float)
+        z = np.asarray(r26["profile"]["z"], float)
+        core = compare.region_masks(z, z[0], z[-1])["core"]
+        rising = nu[0] > np.median(nu[core]) if core.any() else False
+        ev += f"; ν_b = {nu[0]:.3f} vs core {np.median(nu[core]):.3f} ({'increases' if rising else 'decreases'} toward the base)"
+        if r28 is not None:
+            ev += f"; at 28°: {r28['status']}"
+        verdict = "reproduced" if rising and (r28 is None or r28["status"] != "ok") else "not reproduced"
+    return _row("2", claim, ev, verdict, "ν increasing toward the base = ν_b above the core median; "
+                "28° must have no solution for 'reproduced'")
+
+
+def _dem_profiles(results: Results, sidewalls: bool = False):
+    for sid, s in results.get("scenarios", {}).items():
+        d = s.get("dem") or {}
+        if d.get("profile") is not None and s["scenario"]["sidewalls"] == sidewalls:
+            yield sid, s, d
+
+
+def claim_dem_layers(results: Results) -> dict[str, str]:
+    claim = ("DEM: ν drops in conductive layers near the base and the free surface; the dense core "
+             "ν > 0.5 obeys p = f1 T; near the base (z < 3d) p/(ρ_p T) departs from f1.")
+    ev, checks = [], []
+    for sid, s, d in _dem_profiles(results):
+        pr = d["profile"]
+        z, nu, p, T = (np.asarray(pr[k], float) for k in ("z", "nu", "p", "T"))
+        h = compare.free_surface(z, nu)
+        m = compare.region_masks(z, 1.5, h)
+        if not m["core"].any():
+            continue
+        nu_core = float(np.median(nu[m["core"]]))
+        nu_base = float(np.median(nu[m["base"] & (z >= 1.5)])) if m["base"].any() else float("nan")
+        dense = m["core"] & (nu > 0.5) & (T > 0) & (nu < c.NU_C)
+        base = m["base"] & (nu > 0.3) & (T > 0) & (nu < c.NU_C)
+        en = s["scenario"]["en"]
+        dev_core = float(np.median(np.abs(p[dense] / (c.f1(nu[dense], en) * T[dense]) - 1))) if dense.any() else float("nan")
+        dev_base = float(np.median(np.abs(p[base] / (c.f1(nu[base], en) * T[base]) - 1))) if base.any() else float("nan")
+        ev.append(f"{sid}: ν core {nu_core:.3f}, base layer {nu_base:.3f}; |p/(f1T)−1| core {dev_core:.2f}, base {dev_base:.2f}")
+        checks.append(nu_base < nu_core and dev_core < 0.15 and (not math.isfinite(dev_base) or dev_base > dev_core))
+    if not checks:
+        return _row("3", claim, "no DEM profile", "not tested", "no DEM run produced a profile")
+    fid = results.get("fidelity", "?")
+    return _row("3", claim, "; ".join(ev), "reproduced" if all(checks) else "not reproduced",
+                f"per scenario: base-layer ν below core ν, |p/(f1 T) − 1| < 15 % in the dense core (CG and "
+                f"statistical error of a {fid}-level run), and larger near the base")
+
+
+def claim_scale_dependency(results: Results) -> dict[str, str]:
+    claim = ("Coarse-graining with w = 1d leaves a scale dependency; w = 0.1d removes it for T; the "
+             "correction σ^k′ = σ^k − ρ γ̇² w²/3 (eq. 17) was applied.")
+    ev, flags = [], []
+    for sid, s, d in _dem_profiles(results):
+        t1, t01, t1c = d.get("T_core_w1"), d.get("T_core_w01"), d.get("T_core_w1_corrected")
+        if t1 is None or t01 is None:
+            continue
+        ev.append(f"{sid}: core T at w=1: {t1:.4f}, w=1 corrected: {t1c:.4f}, w=0.1: {t01:.4f}")
+        flags.append(abs(t1 - t01) / t01 > 0.02 and abs(t1c - t01) < abs(t1 - t01))
+    if not flags:
+        return _row("4", claim, "CG width comparison not available", "not tested", "no DEM profile at both widths")
+    return _row("4", claim, "; ".join(ev), "reproduced" if all(flags) else "not reproduced",
+                "scale dependency = core T differs by > 2 % between w = 1 and 0.1; the eq. 17 correction must move "
+                "the w = 1 value toward the w = 0.1 value")
+
+
+def claim_wall_friction(results: Results) -> dict[str, str]:
+    claim = ("Sidewalls: spanwise-averaged s/p is linear in z in the core, s/p = tan θ − (μ_w/l_y)(h−z), "
+             "with μ_w ≈ 0.15 independent of e_n and θ.")
+    fits = results.get("wall_fits", [])
+    if not fits:
+        return _row("5", claim, "no sidewall DEM run", "not tested", "no DEM profile with sidewalls")
+    ev = "; ".join(f"{f['scenario']}: μ_w = {f['mu_w']:.3f} ± {f['mu_w_se']:.3f}" for f in fits)
+    mus = np.array([f["mu_w"] for f in fits], float)
+    ses = np.array([f["mu_w_se"] for f in fits], float)
+    ok = bool(np.all(np.abs(mus - 0.15) <= np.maximum(2 * ses, 0.03)))
+    return _row("5", claim, ev, "reproduced" if ok else "not reproduced",
+                "each fitted μ_w within max(2 s.e., 0.03) of 0.15 (0.03 = the paper's visual fit precision)")
+
+
+def claim_dem_range(results: Results) -> dict[str, str]:
+    claim = ("DEM steady flows exist for roughly 21°–29° without sidewalls; intermittent oscillations of "
+             "kinetic energy and height with sidewalls for e_n ≥ 0.6 at 24°.")
+    verdicts = [(s["scenario"], (s.get("dem") or {}).get("status")) for s in results.get("scenarios", {}).values()]
+    # Only runs that reached a verdict are evidence; "not_run" and "failed" are not.
+    verdicts = [(sc, v) for sc, v in verdicts if v in ("ok", "not_steady") and not sc["sidewalls"]]
+    if not verdicts:
+        return _row("6", claim, "no DEM runs", "not tested", "missing results")
+    ev = ", ".join(f"{sc['id']}: {v}" for sc, v in verdicts)
+    ok = all(v == "ok" for _, v in verdicts)
+    return _row("6", claim, ev, "reproduced" if ok else "not reproduced",
+                "only the angles run were tested (24°–28°); the edges 21° and 29° and the sidewall oscillations "
+                "need longer paper-level runs")
+
+
+CLAIMS: tuple[Callable[[Results], dict[str, str]], ...] = (
+    claim_existence_full, claim_existence_algebraic, claim_measured_base, claim_dem_layers,
+    claim_scale_dependency, claim_wall_friction, claim_dem_range,
+)
+
+
+def claims_table(results: Results) -> list[dict[str, str]]:
+    """One row per claim; a claim whose evaluation fails is "not tested" with the error as why."""
+    rows = []
+    for fn in CLAIMS:
+        try:
+            rows.append(fn(results))
+        except Exception as exc:  # a broken evidence path must not sink the report
+            rows.append(_row(fn.__name__, fn.__doc__ or fn.__name__, "evaluation failed", "not tested", repr(exc)))
+    return rows

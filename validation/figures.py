@@ -1,0 +1,186 @@
+"""Paper-style figures of the report, each written as PNG with its data beside it (CSV).
+
+Conventions (as in the paper's Figs. 6–10): z vertical; DEM as symbols with error bars
+(standard errors from block averaging), BVP solid, FiPy dashed, algebraic dotted. Units
+d = ρ_p = g = 1. Every function takes plain arrays/dicts and returns the list of files written.
+"""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+from typing import Any, Mapping, Sequence
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+import pandas as pd  # noqa: E402
+
+from continuum import constitutive as c  # noqa: E402
+from continuum.result import atomic_write_text  # noqa: E402
+
+ROUTE_STYLE = {
+    "bvp": dict(ls="-", color="C0", label="EKT, BVP"),
+    "fipy": dict(ls="--", color="C1", label="EKT, FiPy relaxation"),
+    "algebraic": dict(ls=":", color="C2", label="algebraic (eqs. 43–50)"),
+    "bvp_measured_base": dict(ls="-", color="C3", label="EKT, BVP, measured base"),
+}
+DEM_STYLE = dict(fmt="o", ms=3.5, mfc="none", color="k", ecolor="0.5", elinewidth=0.8, capsize=0)
+FIELDS = (("nu", "nu", r"$\nu$"), ("T", "T", r"$T/(gd)$"), ("u", "vx", r"$u/(gd)^{1/2}$"))
+
+plt.rcParams.update({"font.size": 9, "axes.linewidth": 0.8, "figure.dpi": 110, "savefig.bbox": "tight"})
+
+
+def _save(fig, path: Path, data: pd.DataFrame) -> list[Path]:
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_suffix(".tmp.png")
+    fig.savefig(tmp)
+    plt.close(fig)
+    tmp.replace(path)
+    csv = path.with_suffix(".csv")
+    atomic_write_text(csv, data.to_csv(index=False))
+    return [path, csv]
+
+
+def plot_profiles(
+    path: Path, title: str, dem: Mapping[str, Any] | None, routes: Mapping[str, Mapping[str, Any] | None],
+    z_b: float = 1.5, notes: Mapping[str, str] | None = None,
+) -> list[Path]:
+    """ν(z), T(z), u(z): DEM symbols (±1 s.e.), continuum routes as lines (paper Figs. 6, 7, 10)."""
+    fig, axes = plt.subplots(1, 3, figsize=(8.4, 3.4), sharey=True)
+    rows = []
+    for ax, (key, dem_key, label) in zip(axes, FIELDS):
+        if dem is not None and dem_key in dem:
+            z = np.asarray(dem["z"], float)
+            y = np.asarray(dem[dem_key], float)
+            se = np.asarray(dem.get(f"{dem_key}_se", np.zeros_like(y)), float)
+            keep = np.isfinite(y) & (np.asarray(dem["nu"], float) > 0.02)
+            step = max(1, int(keep.sum() // 60))  # ~60 symbols per panel, like the paper
+            idx = np.nonzero(keep)[0][::step]
+            ax.errorbar(y[idx], z[idx], xerr=np.nan_to_num(se[idx]), label="DEM", **DEM_STYLE)
+            rows += [dict(source="DEM", field=key, z=zz, value=v, se=s) for zz, v, s in zip(z[keep], y[keep], se[keep])]
+        for name, prof in routes.items():
+            if prof is None or "z" not in prof or len(prof["z"]) == 0:
+                continue
+            st = ROUTE_STYLE.get(name, dict(ls="-.", color="C4", label=name))
+            ax.plot(prof[key], prof["z"], lw=1.3, **st)
+            rows += [dict(source=name, field=key, z=zz, value=v, se=np.nan) for zz, v in zip(prof["z"], prof[key])]
+        ax.axhline(z_b, color="0.8", lw=0.6, zorder=0)
+        ax.set_xlabel(label)
+    axes[0].set_ylabel(r"$z/d$")
+    axes[0].set_xlim(left=0)
+    handles, labels = axes[0].get_legend_handles_labels()
+    for ax in axes[1:]:
+        for h_, l_ in zip(*ax.get_legend_handles_labels()):
+            if l_ not in labels:
+                handles.append(h_)
+                labels.append(l_)
+    if notes:
+        missing = "; ".join(f"{k}: {v}" for k, v in notes.items())
+        fig.text(0.01, -0.04, missing, fontsize=7, color="0.3", wrap=True)
+    fig.legend(handles, labels, loc="upper center", ncol=4, frameon=False, bbox_to_anchor=(0.5, 1.06))
+    fig.suptitle(title, y=1.12, fontsize=10)
+    return _save(fig, path, pd.DataFrame(rows, columns=["source", "field", "z", "value", "se"]))
+
+
+def plot_pressure_ratio(
+    path: Path, en: float, by_width: Mapping[float, Mapping[str, Any]], z_b: float = 1.5, base_layer: float = 3.0,
+    nu_c: float = c.NU_C,
+) -> list[Path]:
+    """p/(ρ_p T) against ν from DEM at several CG widths with f1(ν) of eq. 21 (paper Fig. 5)."""
+    fig, ax = plt.subplots(figsize=(4.2, 3.4))
+    rows = []
+    nu_line = np.linspace(0.02, 0.585, 300)
+    ax.plot(nu_line, c.f1(nu_line, en, nu_c), "k-", lw=1.2, label=r"$f_1(\nu)$, eq. 21")
+    marks = ["o", "s", "^", "D"]
+    for k, (w, prof) in enumerate(sorted(by_width.items(), reverse=True)):
+        z = np.asarray(prof["z"], float)
+        nu = np.asarray(prof["nu"], float)
+        T = np.asarray(prof["T"], float)
+        p = np.asarray(prof["p"], float)
+        ok = (nu > 0.05) & (T > 0) & np.isfinite(p)
+        base = ok & (z < z_b + base_layer)
+        core = ok & ~base
+        mk = marks[k % len(marks)]
+        ax.plot(nu[core], p[core] / T[core], mk, ms=3.5, mfc="none", color=f"C{k}", label=f"DEM, w = {w:g} d")
+        ax.plot(nu[base], p[base] / T[base], mk, ms=3.5, color=f"C{k}", label=f"DEM, w = {w:g} d, z < {z_b + base_layer:g} d")
+        rows += [dict(w=w, z=zz, nu=a, p_over_T=b, base_region=bool(zz < z_b + base_layer))
+                 for zz, a, b in zip(z[ok], nu[ok], p[ok] / T[ok])]
+    ax.set_yscale("log")
+    ax.set_xlabel(r"$\nu$")
+    ax.set_ylabel(r"$p/(\rho_p T)$")
+    ax.legend(fontsize=7, frameon=False)
+    return _save(fig, path, pd.DataFrame(rows, columns=["w", "z", "nu", "p_over_T", "base_region"]))
+
+
+def plot_stress_ratio(path: Path, series: Sequence[Mapping[str, Any]]) -> list[Path]:
+    """Spanwise-averaged s/p against z with sidewalls, with the fitted line of eq. 51 (paper Fig. 9).
+
+    Each series: ``label``, ``z``, ``s_over_p``, optional ``se``, and the fit ``theta_deg``,
+    ``h``, ``l_y``, ``mu_w``.
+    """
+    fig, ax = plt.subplots(figsize=(4.2, 3.6))
+    rows = []
+    for k, s in enumerate(series):
+        z, r = np.asarray(s["z"], float), np.asarray(s["s_over_p"], float)
+        se = np.asarray(s.get("se", np.zeros_like(r)), float)
+        ax.errorbar(r, z, xerr=np.nan_to_num(se), fmt="os^Dv<>"[k % 7], ms=3, mfc="none", color=f"C{k}",
+                    elinewidth=0.6, label=s["label"])
+        if math.isfinite(s.get("mu_w", float("nan"))):
+            zz = np.linspace(z.min(), s["h"], 50)
+            ax.plot(np.tan(np.radians(s["theta_deg"])) - s["mu_w"] / s["l_y"] * (s["h"] - zz), zz, "-",
+                    color=f"C{k}", lw=1)
+        rows += [dict(series=s["label"], z=a, s_over_p=b, se=e) for a, b, e in zip(z, r, se)]
+    ax.set_xlabel(r"$s/p$")
+    ax.set_ylabel(r"$z/d$")
+    ax.legend(fontsize=7, frameon=False)
+    return _save(fig, path, pd.DataFrame(rows, columns=["series", "z", "s_over_p", "se"]))
+
+
+def plot_existence(path: Path, table: Sequence[Mapping[str, Any]], dem_points: Sequence[Mapping[str, Any]] = ()) -> list[Path]:
+    """θ_max(e_n) per route against the DEM's steady range (paper claim 1 and 6).
+
+    ``table`` rows: route, en, theta_max (None if no solution at any angle tried), limit.
+    ``dem_points`` rows: en, theta, status ("ok" = steady DEM flow).
+    """
+    fig, ax = plt.subplots(figsize=(4.2, 3.4))
+    df = pd.DataFrame(list(table), columns=["route", "en", "theta_max", "limit", "theta_lo"])
+    for name, g in df.groupby("route"):
+        st = ROUTE_STYLE.get(name, dict(ls="-.", color="C4", label=name))
+        g = g.sort_values("en")
+        y = pd.to_numeric(g["theta_max"], errors="coerce")
+        ax.plot(g["en"], y, marker="o", ms=4, **st)
+        none = g[y.isna()]
+        if len(none):
+            lo = pd.to_numeric(none["theta_lo"], errors="coerce").fillna(20.0)
+            ax.plot(none["en"], lo, "v", color=st["color"], ms=6, mfc="none", label=f"{st['label']}: none ≥ this θ")
+    dem = pd.DataFrame(list(dem_points), columns=["en", "theta", "status"])
+    for status, mk, lab in (("ok", "s", "DEM steady"), ("not_steady", "x", "DEM not steady")):
+        d = dem[dem["status"] == status]
+        if len(d):
+            ax.plot(d["en"], d["theta"], mk, color="k", ms=6, mfc="none", label=lab)
+    ax.set_xlabel(r"$e_n$")
+    ax.set_ylabel(r"$\theta_{max}$ (deg)")
+    ax.legend(fontsize=7, frameon=False)
+    data = pd.concat([df.assign(kind="theta_max"), dem.assign(kind="dem")], ignore_index=True)
+    return _save(fig, path, data)
+
+
+def plot_cost(path: Path, rows: Sequence[Mapping[str, Any]]) -> list[Path]:
+    """Error against wall time, log–log, per route and fidelity knob (accuracy vs cost)."""
+    df = pd.DataFrame(list(rows), columns=["route", "knob", "value", "wall_s", "error", "error_kind"])
+    fig, ax = plt.subplots(figsize=(4.4, 3.4))
+    for k, ((route, knob), g) in enumerate(df.groupby(["route", "knob"])):
+        g = g[(pd.to_numeric(g["error"], errors="coerce") > 0) & (pd.to_numeric(g["wall_s"], errors="coerce") > 0)]
+        if g.empty:
+            continue
+        ax.loglog(g["wall_s"], g["error"], "-o", ms=3.5, color=f"C{k}", label=f"{route} ({knob})")
+        for _, r in g.iterrows():
+            ax.annotate(f"{r['value']}", (r["wall_s"], r["error"]), fontsize=6, xytext=(2, 2), textcoords="offset points")
+    ax.set_xlabel("wall time (s)")
+    ax.set_ylabel("error against the finest level")
+    ax.legend(fontsize=7, frameon=False)
+    return _save(fig, path, df)

@@ -1,0 +1,497 @@
+"""`harness validate`: every route on every scenario, cached stage by stage, then the report.
+
+Data flow (one way): scenario → DEM run (engine script, snapshots) → coarse-grained profiles →
+continuum routes (algebraic, BVP, FiPy) → comparisons → figures, claims table → report.
+
+Every stage result is stored in a `validation.cache.Cache` entry keyed by its inputs and by
+a hash of the code that produced it, written atomically with its manifest last: a killed sweep
+resumes where it stopped, a finished stage is never redone, a corrupted or stale entry is
+recomputed. A stage that raises is recorded as "failed" with its message; the others go on.
+"""
+
+from __future__ import annotations
+
+import math
+import sys
+import time
+import traceback
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Callable, Iterable
+
+import numpy as np
+import pandas as pd
+
+from continuum import routes as route_registry
+from continuum.model import EKTModel
+from continuum.result import PROFILE_COLUMNS, SolveResult
+
+from . import compare
+from .cache import Cache, code_hash, stage_key
+
+CONTINUUM_CODE = ("continuum",)
+DEM_CODE = ("harness/dem", "yade_scripts", "harness/scenarios.py")
+CG_CODE = ("harness/coarse_grain.py", "harness/cg", "harness/snapshot.py")
+#: The paper's DEM-measured base values for e_n = 0.7, θ = 26° (Fig. 8).
+PAPER_MEASURED_BASE = {"u_b": 2.26, "Q_b": -0.13}
+
+
+@dataclass
+class ValidateConfig:
+    """Options of one ``harness validate`` sweep."""
+
+    fidelity: str = "quick"
+    routes: tuple[str, ...] = ("algebraic", "bvp", "fipy")
+    jobs: int = 2
+    scheduler: str | None = None
+    force: bool = False
+    dem: bool = True
+    engine: str = "yade"
+    existence: bool = True
+    cost: bool = True
+    out: Path = Path("report")
+    cache_root: Path = Path("runs/validate")
+    dem_root: Path = Path("runs")
+    route_options: dict[str, dict[str, Any]] = field(default_factory=lambda: {"bvp": {}, "fipy": {}, "algebraic": {}})
+    existence_en: tuple[float, ...] = (0.5, 0.6, 0.7)
+    log: Callable[[str], None] = lambda msg: print(msg, file=sys.stderr, flush=True)
+
+
+# ---------------------------------------------------------------- helpers
+def _profile_csv(profile: dict[str, np.ndarray]) -> str:
+    return pd.DataFrame({k: np.asarray(profile[k], float) for k in PROFILE_COLUMNS}).to_csv(index=False)
+
+
+def _read_profile(d: Path, name: str = "profile.csv") -> dict[str, np.ndarray] | None:
+    p = d / name
+    if not p.exists():
+        return None
+    df = pd.read_csv(p)
+    return {k: df[k].to_numpy() for k in df.columns}
+
+
+def _guard(stage: str, sid: str, fn: Callable[[], dict[str, Any]], log) -> dict[str, Any]:
+    """Run one stage; an exception becomes a "failed" payload with its message, never a raise."""
+    t0 = time.perf_counter()
+    try:
+        out = fn()
+    except KeyboardInterrupt:
+        raise
+    except Exception as exc:  # one failing stage must not sink the sweep
+        tb = traceback.format_exc(limit=6)
+        log(f"  {sid} {stage}: FAILED {type(exc).__name__}: {exc}")
+        return {"status": "failed", "message": f"{type(exc).__name__}: {exc}", "traceback": tb,
+                "wall_s": time.perf_counter() - t0}
+    return out
+
+
+# ---------------------------------------------------------------- continuum stages
+def solve_route(cache: Cache, sid: str, stage: str, route: str, model: EKTModel, options: dict[str, Any],
+                force: bool, log) -> dict[str, Any]:
+    """One continuum solve, cached; payload = the result's JSON summary, plus its profile."""
+    key = stage_key(route=route, model=model.to_dict(), options=options, code=code_hash(*CONTINUUM_CODE))
+    if not force:
+        hit = cache.get(sid, stage, key)
+        if hit is not None:
+            out = dict(hit["payload"])
+            out["profile"] = _read_profile(cache.dir(sid, stage))
+            out["cached"] = True
+            return out
+    t0 = time.perf_counter()
+    res: SolveResult = route_registry.solve(route, model, **options)
+    summ = res.summary()
+    summ["wall_s"] = time.perf_counter() - t0
+    files = {"profile.csv": _profile_csv(res.profile)} if res.profile and len(res.profile.get("z", ())) else {}
+    cache.put(sid, stage, key, summ, files)
+    log(f"  {sid} {stage}: {res.status} ({summ['wall_s']:.1f} s) {res.message[:100]}")
+    out = dict(summ)
+    out["profile"] = {k: np.asarray(v) for k, v in res.profile.items()} if files else None
+    out["cached"] = False
+    return out
+
+
+def continuum_for_scenario(cache: Cache, sid: str, model: EKTModel, cfg: ValidateConfig) -> dict[str, dict[str, Any]]:
+    out = {}
+    for route in cfg.routes:
+        opts = dict(cfg.route_options.get(route, {}))
+        out[route] = _guard(route, sid, lambda: solve_route(cache, sid, route, route, model, opts, cfg.force, cfg.log), cfg.log)
+    return out
+
+
+def measured_base(cache: Cache, template: EKTModel, cfg: ValidateConfig, u_b: float, Q_b: float) -> dict[str, Any]:
+    """Paper Fig. 8: the BVP with DEM-measured base values at e_n = 0.7, θ = 26° (and 28°)."""
+    out: dict[str, Any] = {"u_b": u_b, "Q_b": Q_b}
+    if "bvp" not in cfg.routes:
+        return out
+    for th in (26.0, 28.0):
+        m = template.with_(theta_deg=th, base="measured", u_b_measured=u_b, Q_b_measured=Q_b)
+        stage = f"bvp_measured_base_th{th:g}"
+        out[f"{th:g}"] = _guard(stage, "measured-base", lambda: solve_route(
+            cache, "measured-base", stage, "bvp", m, dict(cfg.route_options.get("bvp", {})), cfg.force, cfg.log), cfg.log)
+    return out
+
+
+def existence_map(cache: Cache, cfg: ValidateConfig, sidewalls: bool = False) -> list[dict[str, Any]]:
+    """θ_max(e_n) per route by continuation in θ (`continuum.continuation.theta_max`), cached."""
+    rows = []
+    try:
+        from continuum import continuation
+    except ImportError as exc:
+        return [{"route": r, "en": en, "theta_max": None, "limit": f"not available: {exc}"}
+                for r in cfg.routes for en in cfg.existence_en]
+    for route in cfg.routes:
+        for en in cfg.existence_en:
+            model = EKTModel(en=en, theta_deg=20.0, sidewalls=sidewalls)
+            key = stage_key(route=route, model=model.to_dict(), code=code_hash(*CONTINUUM_CODE), kind="theta_max")
+            stage = f"theta_max_{route}_en{en:g}" + ("_walls" if sidewalls else "")
+            hit = None if cfg.force else cache.get("existence", stage, key)
+            if hit is not None:
+                rows.append(dict(hit["payload"]))
+                continue
+
+            def run() -> dict[str, Any]:
+                t0 = time.perf_counter()
+                if route == "algebraic":
+                    r = _theta_max_algebraic(model)
+                else:
+                    r = continuation.theta_max(model, route=route)
+                    r = r if isinstance(r, dict) else dict(vars(r))
+                r.update(route=route, en=en, wall_s=time.perf_counter() - t0)
+                return r
+
+            row = _guard(stage, "existence", run, cfg.log)
+            row.setdefault("route", route)
+            row.setdefault("en", en)
+            row.setdefault("theta_max", None)
+            if row.get("status") != "failed":
+                cache.put("existence", stage, key, row)
+                cfg.log(f"  existence {route} e_n={en}: theta_max={row.get('theta_max')} ({row.get('limit')})")
+            rows.append(row)
+    return rows
+
+
+def _theta_max_algebraic(model: EKTModel) -> dict[str, Any]:
+    """Largest θ with a root of the dense s/p relation (eq. 44 at ν = 0.49): closed form."""
+    from continuum import algebraic
+
+    sp_max = float(algebraic.stress_ratio_dense(model, 0.49))
+    return {"theta_max": math.degrees(math.atan(sp_max)), "limit": "nu -> 0.49 (edge of eq. 44's validity)"}
+
+
+# ---------------------------------------------------------------- DEM stage
+def _dem_key(sc, cfg: ValidateConfig) -> str:
+    return stage_key(scenario=sc.hash() if hasattr(sc, "hash") else repr(sc), fidelity=cfg.fidelity,
+                     engine=cfg.engine, dem_code=code_hash(*DEM_CODE), cg_code=code_hash(*CG_CODE))
+
+
+def _dem_run_task(sc, cfg: ValidateConfig) -> dict[str, Any]:
+    """Run (or resume) the DEM of one scenario; returns the run's status object."""
+    from harness import dem
+
+    r = dem.run_scenario(sc, cfg.fidelity, root=str(cfg.dem_root), resume=True, progress=False)
+    return dict(vars(r)) if not isinstance(r, dict) else r
+
+
+def _snapshots(result_dir: Path) -> list[Path]:
+    return sorted((Path(result_dir) / "snapshots").glob("*.npz"))
+
+
+def coarse_grain_run(sc, run: dict[str, Any]) -> dict[str, Any]:
+    """CG profiles of a finished run: w = 1 d with and without eq. 17, and w = 0.1 d (paper Sec. 2.2)."""
+    from harness import coarse_grain as cg
+
+    snaps = _snapshots(run["result_dir"])
+    if not snaps:
+        raise RuntimeError(f"no snapshots in {run['result_dir']}")
+    axis = "yz" if sc.sidewalls else "z"
+    zmax = float(getattr(sc, "lz", 60.0))
+    profiles = {
+        "w1": cg.coarse_grain_series(snaps, axis=axis, w=1.0, points=300, correct_scale=True, z_range=(0.0, zmax)),
+        "w1_raw": cg.coarse_grain_series(snaps, axis=axis, w=1.0, points=300, correct_scale=False, z_range=(0.0, zmax)),
+        "w01": cg.coarse_grain_series(snaps, axis=axis, w=0.1, points=600, correct_scale=False, z_range=(0.0, zmax)),
+    }
+    return profiles
+
+
+def dem_numbers(profiles: dict[str, pd.DataFrame], z_b: float = 1.5) -> dict[str, Any]:
+    """Scalars the report needs from the CG profiles: u_b, Q_b at z = 1.5 d, core T at each width."""
+    p = profiles["w1"]
+    out = {
+        "u_b": float(np.interp(z_b, p["z"], p["vx"])),
+        "Q_b": float(np.interp(z_b, p["z"], p["Qz"])) if "Qz" in p else float("nan"),
+        "h": compare.free_surface(p["z"].to_numpy(), p["nu"].to_numpy()),
+        "nu_core": compare.core_mean(p, "nu"),
+        "u_top": float("nan"),
+        "T_core_w1": compare.core_mean(profiles["w1_raw"], "T"),
+        "T_core_w1_corrected": compare.core_mean(p, "T"),
+        "T_core_w01": compare.core_mean(profiles["w01"], "T"),
+    }
+    if math.isfinite(out["h"]):
+        out["u_top"] = float(np.interp(out["h"], p["z"], p["vx"]))
+    return out
+
+
+def dem_stage(cache: Cache, sc, cfg: ValidateConfig, run: dict[str, Any] | None, cache_only: bool = False) -> dict[str, Any]:
+    """Cached DEM result of a scenario: run status, cost, CG profiles and derived numbers."""
+    key = _dem_key(sc, cfg)
+    stage = f"dem_{cfg.engine}_{cfg.fidelity}"
+    hit = None if cfg.force and not cache_only else cache.get(sc.id, stage, key)
+    if hit is not None:
+        out = dict(hit["payload"])
+        d = cache.dir(sc.id, stage)
+        out["profiles"] = {k: pd.read_csv(d / f"{k}.csv") for k in ("w1", "w1_raw", "w01") if (d / f"{k}.csv").exists()}
+        out["profile"] = out["profiles"].get("w1")
+        out["cached"] = True
+        return out
+    if cache_only or run is None:
+        return {"status": "not_run", "message": "no cached DEM result", "profile": None}
+    out = {k: run.get(k) for k in ("status", "message", "result_dir", "steps", "wall_s", "steps_per_s",
+                                   "t_steady", "t_averaged")}
+    files = {}
+    if run.get("status") in ("ok", "not_steady") and run.get("result_dir"):
+        profiles = coarse_grain_run(sc, run)
+        out.update(dem_numbers(profiles))
+        files = {f"{k}.csv": v.to_csv(index=False) for k, v in profiles.items()}
+    else:
+        profiles = {}
+    cache.put(sc.id, stage, key, out, files)
+    out["profiles"] = profiles
+    out["profile"] = profiles.get("w1")
+    return out
+
+
+def run_dem_all(scenarios: list, cfg: ValidateConfig) -> dict[str, dict[str, Any]]:
+    """Run the DEM of every scenario lacking a cached result, in parallel (``--jobs``/``--scheduler``)."""
+    cache = Cache(cfg.cache_root)
+    todo = [sc for sc in scenarios if cfg.force or cache.get(sc.id, f"dem_{cfg.engine}_{cfg.fidelity}", _dem_key(sc, cfg)) is None]
+    runs: dict[str, dict[str, Any]] = {}
+    if not todo:
+        return runs
+    cfg.log(f"DEM ({cfg.engine}, {cfg.fidelity}): {len(todo)} scenario(s) to run, jobs={cfg.jobs}")
+    try:
+        from harness.dem import executor
+    except ImportError as exc:
+        for sc in todo:
+            runs[sc.id] = {"status": "failed", "message": f"DEM route unavailable: {exc}"}
+        return runs
+    tasks = [(sc, cfg.fidelity) for sc in todo]
+    try:
+        results = executor.map_scenarios(tasks, jobs=cfg.jobs, scheduler=cfg.scheduler, root=str(cfg.dem_root))
+    except Exception as exc:  # the executor itself failing is one classified failure per task
+        results = [{"status": "failed", "message": f"executor: {exc}"} for _ in tasks]
+    for sc, r in zip(todo, results):
+        runs[sc.id] = r if isinstance(r, dict) else dict(vars(r))
+        cfg.log(f"  {sc.id} DEM: {runs[sc.id].get('status')} {str(runs[sc.id].get('message', ''))[:100]}")
+    return runs
+
+
+# ---------------------------------------------------------------- accuracy vs cost
+BVP_TOLS = (1e-2, 1e-3, 1e-4, 1e-5, 1e-6, 1e-7, 1e-8)
+FIPY_CELLS = (25, 50, 100, 200, 400)
+
+
+def _max_err(a: dict[str, Any] | None, b: dict[str, Any] | None) -> float:
+    if not a or not b or a.get("profile") is None or b.get("profile") is None:
+        return float("nan")
+    d = compare.profile_difference(a["profile"], b["profile"])
+    return max(d["nu"], d["T"], d["u"])
+
+
+def cost_sweep(cache: Cache, model: EKTModel, case: str, cfg: ValidateConfig) -> list[dict[str, Any]]:
+    """Wall time and error against the finest level for the BVP tolerance and the FiPy grid."""
+    rows: list[dict[str, Any]] = []
+    if "bvp" in cfg.routes:
+        sols = {}
+        for tol in BVP_TOLS:
+            sols[tol] = _guard(f"cost_bvp_{tol:g}", case, lambda: solve_route(
+                cache, case, f"cost_bvp_tol{tol:g}", "bvp", model, {"tol": tol}, cfg.force, cfg.log), cfg.log)
+        ref = sols[BVP_TOLS[-1]]
+        for tol in BVP_TOLS[:-1]:
+            rows.append(dict(route="bvp", knob="tol", value=tol, wall_s=sols[tol].get("wall_s"),
+                             error=_max_err(sols[tol], ref), error_kind="max rel. diff. of nu, T, u vs tol=1e-8",
+                             status=sols[tol].get("status"), case=case))
+    if "fipy" in cfg.routes:
+        sols = {}
+        for n in FIPY_CELLS:
+            sols[n] = _guard(f"cost_fipy_{n}", case, lambda: solve_route(
+                cache, case, f"cost_fipy_cells{n}", "fipy", model, {"cells": n}, cfg.force, cfg.log), cfg.log)
+        ref = sols[FIPY_CELLS[-1]]
+        for n in FIPY_CELLS[:-1]:
+            rows.append(dict(route="fipy", knob="cells", value=n, wall_s=sols[n].get("wall_s"),
+                             error=_max_err(sols[n], ref), error_kind=f"max rel. diff. vs {FIPY_CELLS[-1]} cells",
+                             status=sols[n].get("status"), case=case))
+    return rows
+
+
+def dem_cost_rows(cache: Cache, scenarios: list, levels: Iterable[str], cfg: ValidateConfig) -> list[dict[str, Any]]:
+    """DEM cost per fidelity level, and the error against the next level up where both are cached."""
+    rows = []
+    levels = list(levels)
+    for sc in scenarios:
+        found = {}
+        for lev in levels:
+            c = ValidateConfig(**{**cfg.__dict__, "fidelity": lev})
+            r = dem_stage(cache, sc, c, None, cache_only=True)
+            if r.get("status") in ("ok", "not_steady"):
+                found[lev] = r
+        for i, lev in enumerate(levels):
+            if lev not in found:
+                continue
+            up = next((found[u] for u in levels[i + 1:] if u in found), None)
+            err = float("nan")
+            if up is not None:
+                a, b = found[lev], up
+                err = max(abs(a["nu_core"] - b["nu_core"]) / b["nu_core"], abs(a["u_b"] - b["u_b"]) / max(abs(b["u_b"]), 1e-9),
+                          abs(a["T_core_w1_corrected"] - b["T_core_w1_corrected"]) / b["T_core_w1_corrected"])
+            rows.append(dict(route=f"DEM {cfg.engine}", knob="fidelity", value=lev, wall_s=found[lev].get("wall_s"),
+                             error=err, error_kind="max rel. diff. of core nu, T and u_b vs next level up",
+                             status=found[lev].get("status"), case=sc.id, steps_per_s=found[lev].get("steps_per_s")))
+    return rows
+
+
+# ---------------------------------------------------------------- the sweep
+def _scenario_dict(sc) -> dict[str, Any]:
+    return {"id": sc.id, "en": sc.en, "theta": sc.theta, "sidewalls": bool(sc.sidewalls),
+            "n_flowing": getattr(sc, "n_flowing", None), "test_only": bool(getattr(sc, "test_only", False)),
+            "effects": list(sc.effects()) if hasattr(sc, "effects") else []}
+
+
+def load_scenarios(ids: list[str] | None, include_tests: bool = False) -> list:
+    from harness import scenarios as scn
+
+    all_sc = scn.load_all()
+    if ids:
+        by_id = {s.id: s for s in all_sc}
+        missing = [i for i in ids if i not in by_id]
+        if missing:
+            raise ValueError(f"unknown scenario id(s) {missing}; `harness scenarios` lists the valid ones")
+        return [by_id[i] for i in ids]
+    return [s for s in all_sc if include_tests or not getattr(s, "test_only", False)]
+
+
+def wall_fit(sc, dem: dict[str, Any]) -> dict[str, Any] | None:
+    """μ_w from the spanwise-averaged core s/p of a sidewall run (eq. 51), with its s.e."""
+    p = dem.get("profile")
+    if p is None or "sxz" not in p or "p" not in p:
+        return None
+    z = p["z"].to_numpy()
+    h = compare.free_surface(z, p["nu"].to_numpy())
+    core = compare.region_masks(z, 1.5, h)["core"]
+    ratio = (p["sxz"] / p["p"]).to_numpy()
+    w = None
+    if "sxz_se" in p:
+        se = (p["sxz_se"] / p["p"]).to_numpy()
+        w = 1.0 / np.maximum(se, 1e-6) ** 2
+    mu, se = compare.fit_wall_friction(z[core], ratio[core], sc.theta, h, float(getattr(sc, "ly", 66.0)),
+                                       None if w is None else w[core])
+    return {"scenario": sc.id, "en": sc.en, "theta": sc.theta, "mu_w": mu, "mu_w_se": se, "h": h,
+            "z": z[core].tolist(), "s_over_p": ratio[core].tolist(), "l_y": float(getattr(sc, "ly", 66.0))}
+
+
+def run_validate(ids: list[str] | None, cfg: ValidateConfig, cache_only: bool = False) -> dict[str, Any]:
+    """Compute what is missing (unless ``cache_only``) and return the results for the report.
+
+    With explicit ``ids`` only those scenarios are computed; every other scenario and the global
+    stages (existence map, cost sweep) are read from the cache, so a single rerun touches nothing else.
+    """
+    selected = load_scenarios(ids)
+    everything = load_scenarios(None)
+    sel_ids = {s.id for s in selected}
+    if ids:
+        everything += [s for s in selected if s.id not in {e.id for e in everything}]
+    cache = Cache(cfg.cache_root)
+    results: dict[str, Any] = {"fidelity": cfg.fidelity, "engine": cfg.engine, "scenarios": {}, "routes": list(cfg.routes)}
+
+    runs = {} if (cache_only or not cfg.dem) else run_dem_all(selected, cfg)
+    for n, sc in enumerate(everything, 1):
+        compute = (not cache_only) and sc.id in sel_ids
+        cfg.log(f"[{n}/{len(everything)}] {sc.id}" + ("" if compute else " (from cache)"))
+        entry: dict[str, Any] = {"scenario": _scenario_dict(sc)}
+        entry["dem"] = _guard("dem", sc.id, lambda: dem_stage(cache, sc, cfg, runs.get(sc.id), cache_only=not compute), cfg.log)
+        model = sc.model()
+        if sc.sidewalls:
+            fit = wall_fit(sc, entry["dem"]) if entry["dem"].get("profile") is not None else None
+            entry["wall_fit"] = fit
+            if fit and math.isfinite(fit["mu_w"]) and fit["mu_w"] > 0:
+                model = model.with_(mu_w=float(fit["mu_w"]))  # μ_w measured in the DEM, used back in EKT
+        entry["model"] = model.to_dict()
+        if compute:
+            entry["routes"] = continuum_for_scenario(cache, sc.id, model, cfg)
+        else:
+            entry["routes"] = {r: _cached_route(cache, sc.id, r, model, cfg) for r in cfg.routes}
+        if entry["dem"].get("profile") is not None:
+            dem_prof = entry["dem"]["profile"]
+            entry["errors"] = {r: compare.region_errors(dem_prof, v["profile"]) for r, v in entry["routes"].items()
+                               if v.get("profile") is not None}
+        if entry["routes"].get("bvp", {}).get("profile") is not None and entry["routes"].get("fipy", {}).get("profile") is not None:
+            entry["bvp_vs_fipy"] = compare.profile_difference(entry["routes"]["fipy"]["profile"], entry["routes"]["bvp"]["profile"])
+        results["scenarios"][sc.id] = entry
+
+    results["wall_fits"] = [e["wall_fit"] for e in results["scenarios"].values() if e.get("wall_fit")]
+    glob = (not cache_only) and not ids
+    # Paper Fig. 8: measured base values (the paper's, and ours where the DEM ran e_n = 0.7, θ = 26°).
+    tmpl = EKTModel(en=0.7, theta_deg=26.0)
+    results["measured_base"] = (measured_base(cache, tmpl, cfg, **PAPER_MEASURED_BASE) if glob
+                                else _cached_measured(cache, tmpl, cfg))
+    if cfg.existence:
+        results["existence"] = existence_map(cache, cfg) if glob else _cached_existence(cache, cfg)
+    results["cost"] = []
+    if cfg.cost:
+        case_model, case = _cost_case(results, everything)
+        if case_model is not None:
+            results["cost"] += cost_sweep(cache, case_model, case, cfg) if glob else []
+        try:
+            from harness.dem import FIDELITIES
+            levels = list(FIDELITIES)
+        except ImportError:
+            levels = [cfg.fidelity]
+        results["cost"] += dem_cost_rows(cache, everything, levels, cfg)
+    return results
+
+
+def _cached_route(cache: Cache, sid: str, route: str, model: EKTModel, cfg: ValidateConfig) -> dict[str, Any]:
+    opts = dict(cfg.route_options.get(route, {}))
+    key = stage_key(route=route, model=model.to_dict(), options=opts, code=code_hash(*CONTINUUM_CODE))
+    hit = cache.get(sid, route, key)
+    if hit is None:
+        return {"status": "not_run", "message": "no cached result (run `harness validate` for this scenario)", "profile": None}
+    out = dict(hit["payload"])
+    out["profile"] = _read_profile(cache.dir(sid, route))
+    return out
+
+
+def _cached_measured(cache: Cache, tmpl: EKTModel, cfg: ValidateConfig) -> dict[str, Any]:
+    out: dict[str, Any] = dict(PAPER_MEASURED_BASE)
+    for th in (26.0, 28.0):
+        m = tmpl.with_(theta_deg=th, base="measured", u_b_measured=PAPER_MEASURED_BASE["u_b"], Q_b_measured=PAPER_MEASURED_BASE["Q_b"])
+        stage = f"bvp_measured_base_th{th:g}"
+        key = stage_key(route="bvp", model=m.to_dict(), options=dict(cfg.route_options.get("bvp", {})), code=code_hash(*CONTINUUM_CODE))
+        hit = cache.get("measured-base", stage, key)
+        if hit is not None:
+            r = dict(hit["payload"])
+            r["profile"] = _read_profile(cache.dir("measured-base", stage))
+            out[f"{th:g}"] = r
+    return out
+
+
+def _cached_existence(cache: Cache, cfg: ValidateConfig) -> list[dict[str, Any]]:
+    rows = []
+    for route in cfg.routes:
+        for en in cfg.existence_en:
+            model = EKTModel(en=en, theta_deg=20.0)
+            key = stage_key(route=route, model=model.to_dict(), code=code_hash(*CONTINUUM_CODE), kind="theta_max")
+            hit = cache.get("existence", f"theta_max_{route}_en{en:g}", key)
+            if hit is not None:
+                rows.append(dict(hit["payload"]))
+    return rows
+
+
+def _cost_case(results: dict[str, Any], scenarios: list) -> tuple[EKTModel | None, str]:
+    """The case for the continuum cost sweep: the first paper scenario the BVP solved, else en0.5-th24."""
+    for sid, e in results["scenarios"].items():
+        if e["routes"].get("bvp", {}).get("status") == "ok" and not e["scenario"]["test_only"]:
+            return EKTModel(**e["model"]), f"cost-{sid}"
+    for sc in scenarios:
+        if sc.id == "en0.5-th24":
+            return sc.model(), "cost-en0.5-th24"
+    return (scenarios[0].model(), f"cost-{scenarios[0].id}") if scenarios else (None, "")

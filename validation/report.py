@@ -1,0 +1,83 @@
+"""Render the validation report (``report/index.html``) from the pipeline's results.
+
+The HTML is self-contained (figures embedded as base64 PNG) and every figure's data sits
+beside it as CSV; tables are also written as JSON/CSV. Pure rendering: no computation here.
+"""
+
+from __future__ import annotations
+
+import base64
+import datetime as _dt
+import html
+import json
+import math
+from pathlib import Path
+from typing import Any, Mapping, Sequence
+
+from continuum.result import _json_clean, atomic_write_text
+
+CSS = """
+body{font-family:Georgia,serif;max-width:1100px;margin:2em auto;padding:0 1em;color:#222;line-height:1.4}
+h1,h2,h3{font-family:Helvetica,Arial,sans-serif} table{border-collapse:collapse;margin:1em 0;font-size:13px}
+td,th{border:1px solid #bbb;padding:3px 7px;vertical-align:top} th{background:#eee}
+.ok,.reproduced{background:#e3f4e3}.no_steady_state,.not_steady{background:#fff4d6}
+.diverged,.failed,.invalid_input,.not-reproduced{background:#fbe1e1}.not-tested,.missing{background:#eee}
+figure{margin:1em 0} figcaption{font-size:13px;color:#444} code{font-size:12px}
+"""
+
+
+def _esc(x: Any) -> str:
+    if isinstance(x, float):
+        if not math.isfinite(x):
+            return "–"
+        return f"{x:.4g}"
+    return html.escape("–" if x is None else str(x))
+
+
+def table_html(rows: Sequence[Mapping[str, Any]], cols: Sequence[str], status_col: str | None = None) -> str:
+    head = "".join(f"<th>{html.escape(c)}</th>" for c in cols)
+    body = []
+    for r in rows:
+        cls = str(r.get(status_col, "")).replace(" ", "-") if status_col else ""
+        body.append(f"<tr class='{html.escape(cls)}'>" + "".join(f"<td>{_esc(r.get(c))}</td>" for c in cols) + "</tr>")
+    return f"<table><tr>{head}</tr>{''.join(body)}</table>"
+
+
+def figure_html(png: Path, caption: str, rel_to: Path) -> str:
+    if not png.exists():
+        return f"<p><em>figure missing: {html.escape(png.name)}</em></p>"
+    b64 = base64.b64encode(png.read_bytes()).decode()
+    csv = png.with_suffix(".csv")
+    link = f" Data: <a href='{html.escape(str(csv.relative_to(rel_to)))}'>{html.escape(csv.name)}</a>." if csv.exists() else ""
+    return (f"<figure><img alt='{html.escape(png.stem)}' style='max-width:100%' src='data:image/png;base64,{b64}'/>"
+            f"<figcaption>{html.escape(caption)}{link}</figcaption></figure>")
+
+
+def write_table(out_dir: Path, name: str, rows: Sequence[Mapping[str, Any]]) -> None:
+    """``<name>.json`` and ``<name>.csv`` beside the report."""
+    import pandas as pd
+
+    rows = [_json_clean(dict(r)) for r in rows]
+    atomic_write_text(out_dir / f"{name}.json", json.dumps(rows, indent=2) + "\n")
+    atomic_write_text(out_dir / f"{name}.csv", pd.DataFrame(rows).to_csv(index=False))
+
+
+def render(out_dir: Path, sections: Sequence[tuple[str, str]], meta: Mapping[str, Any]) -> Path:
+    """Assemble ``index.html`` from (title, html body) sections."""
+    now = _dt.datetime.now(_dt.timezone.utc).strftime("%Y-%m-%d %H:%M UTC")
+    toc = "".join(f"<li><a href='#s{i}'>{html.escape(t)}</a></li>" for i, (t, _) in enumerate(sections))
+    body = "".join(f"<h2 id='s{i}'>{html.escape(t)}</h2>\n{b}\n" for i, (t, b) in enumerate(sections))
+    meta_rows = "".join(f"<tr><th>{html.escape(k)}</th><td>{_esc(v)}</td></tr>" for k, v in meta.items())
+    doc = (
+        "<!DOCTYPE html>\n<html lang='en'><head><meta charset='utf-8'/>"
+        "<title>ekt-harness validation report</title>"
+        f"<style>{CSS}</style></head><body>"
+        "<h1>EKT vs DEM: validation report</h1>"
+        "<p>Steady inclined chute flows of spheres (Gollin, Berzi &amp; Bowman 2017). Units d = ρ<sub>p</sub> = g = 1. "
+        "DEM symbols (±1 standard error from block averaging), BVP solid, FiPy dashed, algebraic dotted.</p>"
+        f"<table>{meta_rows}<tr><th>generated</th><td>{now}</td></tr></table>"
+        f"<ol>{toc}</ol>{body}</body></html>\n"
+    )
+    out = Path(out_dir) / "index.html"
+    atomic_write_text(out, doc)
+    return out

@@ -52,6 +52,7 @@ class ValidateConfig:
     out: Path = Path("report")
     cache_root: Path = Path("runs/validate")
     dem_root: Path = Path("runs")
+    max_particles: int = 4000
     route_options: dict[str, dict[str, Any]] = field(default_factory=lambda: {"bvp": {}, "fipy": {}, "algebraic": {}})
     existence_en: tuple[float, ...] = (0.5, 0.6, 0.7)
     log: Callable[[str], None] = lambda msg: print(msg, file=sys.stderr, flush=True)
@@ -180,7 +181,7 @@ def _theta_max_algebraic(model: EKTModel) -> dict[str, Any]:
 
 # ---------------------------------------------------------------- DEM stage
 def _dem_key(sc, cfg: ValidateConfig) -> str:
-    return stage_key(scenario=sc.hash() if hasattr(sc, "hash") else repr(sc), fidelity=cfg.fidelity,
+    return stage_key(scenario=sc.digest(), fidelity=cfg.fidelity,
                      engine=cfg.engine, dem_code=code_hash(*DEM_CODE), cg_code=code_hash(*CG_CODE))
 
 
@@ -190,6 +191,15 @@ def _dem_run_task(sc, cfg: ValidateConfig) -> dict[str, Any]:
 
     r = dem.run_scenario(sc, cfg.fidelity, root=str(cfg.dem_root), resume=True, progress=False)
     return dict(vars(r)) if not isinstance(r, dict) else r
+
+
+def _particles_at_level(sc, fidelity: str) -> int | None:
+    """Flowing spheres the DEM runs for ``sc`` at ``fidelity`` (None if the ladder is unavailable)."""
+    try:
+        from harness.dem import fidelity as fid
+    except ImportError:
+        return None
+    return int(fid.get(fidelity).apply(sc).n_flowing)
 
 
 def _snapshots(result_dir: Path) -> list[Path]:
@@ -247,6 +257,9 @@ def dem_stage(cache: Cache, sc, cfg: ValidateConfig, run: dict[str, Any] | None,
         return {"status": "not_run", "message": "no cached DEM result", "profile": None}
     out = {k: run.get(k) for k in ("status", "message", "result_dir", "steps", "wall_s", "steps_per_s",
                                    "t_steady", "t_averaged")}
+    if run.get("status") == "skipped":  # a machine limit, not a result: never cached
+        out["profile"] = None
+        return out
     files = {}
     if run.get("status") in ("ok", "not_steady") and run.get("result_dir"):
         profiles = coarse_grain_run(sc, run)
@@ -265,6 +278,17 @@ def run_dem_all(scenarios: list, cfg: ValidateConfig) -> dict[str, dict[str, Any
     cache = Cache(cfg.cache_root)
     todo = [sc for sc in scenarios if cfg.force or cache.get(sc.id, f"dem_{cfg.engine}_{cfg.fidelity}", _dem_key(sc, cfg)) is None]
     runs: dict[str, dict[str, Any]] = {}
+    fits, too_big = [], []
+    for sc in todo:
+        n = _particles_at_level(sc, cfg.fidelity)
+        (fits if n is None or n <= cfg.max_particles else too_big).append(sc)
+    for sc in too_big:
+        n = _particles_at_level(sc, cfg.fidelity)
+        runs[sc.id] = {"status": "skipped", "message": (
+            f"{n} flowing spheres at fidelity {cfg.fidelity!r} exceed --max-particles {cfg.max_particles} on this "
+            "machine; run it at a level that fits, or on a cluster with --scheduler")}
+        cfg.log(f"  {sc.id} DEM: skipped ({n} spheres)")
+    todo = fits
     if not todo:
         return runs
     cfg.log(f"DEM ({cfg.engine}, {cfg.fidelity}): {len(todo)} scenario(s) to run, jobs={cfg.jobs}")
@@ -274,9 +298,9 @@ def run_dem_all(scenarios: list, cfg: ValidateConfig) -> dict[str, dict[str, Any
         for sc in todo:
             runs[sc.id] = {"status": "failed", "message": f"DEM route unavailable: {exc}"}
         return runs
-    tasks = [(sc, cfg.fidelity) for sc in todo]
+    tasks = [executor.RunTask(sc, cfg.fidelity, root=str(cfg.dem_root)) for sc in todo]
     try:
-        results = executor.map_scenarios(tasks, jobs=cfg.jobs, scheduler=cfg.scheduler, root=str(cfg.dem_root))
+        results = executor.map_scenarios(tasks, jobs=cfg.jobs, scheduler=cfg.scheduler)
     except Exception as exc:  # the executor itself failing is one classified failure per task
         results = [{"status": "failed", "message": f"executor: {exc}"} for _ in tasks]
     for sc, r in zip(todo, results):
@@ -441,8 +465,8 @@ def run_validate(ids: list[str] | None, cfg: ValidateConfig, cache_only: bool = 
         if case_model is not None:
             results["cost"] += cost_sweep(cache, case_model, case, cfg) if glob else []
         try:
-            from harness.dem import FIDELITIES
-            levels = list(FIDELITIES)
+            from harness.dem.fidelity import ORDER
+            levels = list(ORDER)
         except ImportError:
             levels = [cfg.fidelity]
         results["cost"] += dem_cost_rows(cache, everything, levels, cfg)

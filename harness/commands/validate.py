@@ -36,6 +36,8 @@ def register(sub) -> None:
     g.add_argument("scenarios", nargs="*", default=[], help="scenario ids (others are read from the cache only)")
     add_common(p)
     p.add_argument("--jobs", type=int, default=2, help="DEM scenarios run side by side (default 2, one per core)")
+    p.add_argument("--max-particles", type=int, default=4000,
+                   help="skip DEM scenes with more flowing spheres than this at the chosen fidelity (default 4000)")
     p.add_argument("--scheduler", default=None, help="Dask scheduler address for DEM runs (default: local processes)")
     p.add_argument("--force", action="store_true", help="recompute even where a valid cached result exists")
     p.add_argument("--no-dem", action="store_true", help="continuum routes only (DEM read from the cache if present)")
@@ -52,6 +54,7 @@ def config_from_args(args: argparse.Namespace):
         scheduler=getattr(args, "scheduler", None), force=getattr(args, "force", False),
         dem=not getattr(args, "no_dem", False), engine=args.engine, existence=not args.no_existence,
         cost=not args.no_cost, out=Path(args.out), cache_root=Path(args.cache), dem_root=Path(args.dem_root),
+        max_particles=getattr(args, "max_particles", 4000),
     )
 
 

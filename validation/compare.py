@@ -31,7 +31,7 @@ from typing import Any, Mapping
 import numpy as np
 
 #: DEM column name for each continuum profile column.
-DEM_NAME = {"nu": "nu", "T": "T", "u": "vx", "p": "p", "s": "sxz", "Q": "Qz"}
+DEM_NAME = {"nu": "nu", "T": "T", "u": "vx", "p": "p", "s": "s", "Q": "Qz"}  # s = −σ_xz, added by the pipeline
 
 
 def free_surface(z: np.ndarray, nu: np.ndarray) -> float:

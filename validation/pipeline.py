@@ -215,10 +215,23 @@ def coarse_grain_run(sc, run: dict[str, Any]) -> dict[str, Any]:
         raise RuntimeError(f"no snapshots in {run['result_dir']}")
     axis = "yz" if sc.sidewalls else "z"
     zmax = float(getattr(sc, "lz", 60.0))
+
+    def cg_at(w: float, correct: bool, z_range: tuple[float, float], points: int) -> pd.DataFrame:
+        df = cg.coarse_grain_series(snaps, axis=axis, w=w, points=points, correct_scale=correct, z_range=z_range)
+        # EKT's shear stress s is −σ_xz of the CG (compression-positive σ = Σ F b, paper eq. 14).
+        df["s"] = -df["sxz"]
+        if "sxz_se" in df:
+            df["s_se"] = df["sxz_se"]
+        return df
+
+    w1 = cg_at(1.0, True, (0.0, zmax), 400)
+    h = compare.free_surface(w1["z"].to_numpy(), w1["nu"].to_numpy())
+    top = min(zmax, (h if math.isfinite(h) else zmax) + 3.0)
+    # w = 0.1 d resolves layering: grid spacing w/2 over the flow only (not the empty cell above).
     profiles = {
-        "w1": cg.coarse_grain_series(snaps, axis=axis, w=1.0, points=300, correct_scale=True, z_range=(0.0, zmax)),
-        "w1_raw": cg.coarse_grain_series(snaps, axis=axis, w=1.0, points=300, correct_scale=False, z_range=(0.0, zmax)),
-        "w01": cg.coarse_grain_series(snaps, axis=axis, w=0.1, points=600, correct_scale=False, z_range=(0.0, zmax)),
+        "w1": w1,
+        "w1_raw": cg_at(1.0, False, (0.0, zmax), 400),
+        "w01": cg_at(0.1, False, (0.0, top), int(top / 0.05) + 1),
     }
     return profiles
 
@@ -396,15 +409,15 @@ def load_scenarios(ids: list[str] | None, include_tests: bool = False) -> list:
 def wall_fit(sc, dem: dict[str, Any]) -> dict[str, Any] | None:
     """μ_w from the spanwise-averaged core s/p of a sidewall run (eq. 51), with its s.e."""
     p = dem.get("profile")
-    if p is None or "sxz" not in p or "p" not in p:
+    if p is None or "s" not in p or "p" not in p:
         return None
     z = p["z"].to_numpy()
     h = compare.free_surface(z, p["nu"].to_numpy())
     core = compare.region_masks(z, 1.5, h)["core"]
-    ratio = (p["sxz"] / p["p"]).to_numpy()
+    ratio = (p["s"] / p["p"]).to_numpy()
     w = None
-    if "sxz_se" in p:
-        se = (p["sxz_se"] / p["p"]).to_numpy()
+    if "s_se" in p:
+        se = (p["s_se"] / p["p"]).to_numpy()
         w = 1.0 / np.maximum(se, 1e-6) ** 2
     mu, se = compare.fit_wall_friction(z[core], ratio[core], sc.theta, h, float(getattr(sc, "ly", 66.0)),
                                        None if w is None else w[core])

@@ -41,6 +41,8 @@ class EKTModel:
       "rederived" 3/(4√2 J_b).
     - ``L_floor``: if set, L ≥ L_floor (in d) everywhere (variant; the paper prints none).
     - ``top_scale``: multiplies the ballistic-layer values of eqs. 36–38 (1 = as printed).
+    - ``top_shear_scale``: multiplies the top shear stress s_t of eq. 37 only (variant; the
+      routes apply it on top of `continuum.boundary.top_shear`, which stays as printed).
     - ``base``: "richman" (eqs. 39–40) or "measured" (u_b, Q_b imposed, paper Fig. 8).
     """
 
@@ -59,6 +61,7 @@ class EKTModel:
     richman_P: Literal["printed", "rederived"] = "printed"
     L_floor: float | None = None
     top_scale: float = 1.0
+    top_shear_scale: float = 1.0
     top_nuT: float = 0.039
     base: Literal["richman", "measured"] = "richman"
     u_b_measured: float | None = None
@@ -94,6 +97,8 @@ class EKTModel:
             raise ValueError(f"L_floor (d) must satisfy 0 < L_floor <= 10 or be unset; got {self.L_floor!r}")
         if not (0.0 < self.top_scale <= 1000.0):
             raise ValueError(f"top_scale must satisfy 0 < top_scale <= 1000; got {self.top_scale!r}")
+        if not (0.0 < self.top_shear_scale <= 1000.0):
+            raise ValueError(f"top_shear_scale must satisfy 0 < top_shear_scale <= 1000; got {self.top_shear_scale!r}")
         if not (0.0 < self.top_nuT <= 10.0):
             raise ValueError(f"top_nuT must satisfy 0 < top_nuT <= 10; got {self.top_nuT!r}")
         if self.base not in ("richman", "measured"):
@@ -140,6 +145,8 @@ class EKTModel:
             out.append(f"L_floor={self.L_floor}")
         if self.top_scale != 1.0:
             out.append(f"top_scale={self.top_scale}")
+        if self.top_shear_scale != 1.0:
+            out.append(f"top_shear_scale={self.top_shear_scale}")
         out.append(f"base={self.base}")
         return out
 

@@ -25,6 +25,8 @@ def add_model_args(p: argparse.ArgumentParser, theta: bool = True) -> None:
                    help="prefactor P of Richman's slip condition (eq. 39)")
     g.add_argument("--L-floor", type=float, default=None, help="variant: floor L >= L_floor (d) on the correlation length")
     g.add_argument("--top-scale", type=float, default=1.0, help="variant: scale factor on the ballistic-layer values (eqs. 36-38)")
+    g.add_argument("--top-shear-scale", type=float, default=1.0,
+                   help="variant: factor on the top shear stress s_t only (eq. 37; 1 = as printed)")
     g.add_argument("--base", choices=("richman", "measured"), default="richman", help="base condition")
     g.add_argument("--u-b", type=float, default=None, help="measured base slip velocity (with --base measured)")
     g.add_argument("--Q-b", type=float, default=None, help="measured base energy flux (with --base measured)")
@@ -46,6 +48,7 @@ def model_from_args(args: argparse.Namespace, theta_deg: float | None = None) ->
         richman_P=args.richman_p,
         L_floor=args.L_floor,
         top_scale=args.top_scale,
+        top_shear_scale=args.top_shear_scale,
         base=args.base,
         u_b_measured=args.u_b,
         Q_b_measured=args.Q_b,

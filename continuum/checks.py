@@ -1,0 +1,168 @@
+"""Independent verification of a steady profile (any route): relations, balances, BCs, mass.
+
+Units d = ρ_p = g = 1. Nothing here uses a route's right-hand side: the balances are checked in
+integrated form by the trapezoidal rule on the profile's own points, the constitutive relations
+from `continuum.constitutive` via `EKTModel.functions`, and the boundary conditions from
+`continuum.boundary` (eqs. 36–41).
+
+Checked, each with a tolerance stated at its definition:
+
+- domain: finite, 0 < ν < ν_c, T > 0, s > 0 (L = f0 u′/T^½ must be positive), z increasing;
+- p = f1 T (eq. 21);
+- p′ = −ν cos θ (eq. 18), s′ = −ν sin θ + 2(μ_w/l_y) p (eq. 19), u′ = s/(f2 T^½) (eq. 22),
+  Q′ = s u′ − Γ (eq. 20 with eq. 23), Q = −f4 T^½ T′ − f5 T^{3/2} ν′ (eq. 24);
+- top: ν_t T_t, s_t, Q_t (eqs. 36–38); base: u_b, Q_b (eqs. 39–40 or the measured values);
+- mass: ∫ν dz = M to 1e-6 relative (eqs. 41–42), or to ``tol`` when the solve was looser.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+from scipy.integrate import simpson
+
+from . import boundary
+from .model import EKTModel
+
+#: Relative tolerance on ∫ν dz = M (the issue's requirement).
+MASS_RTOL = 1e-6
+
+
+def top_shear_target(model: EKTModel, top_shear_scale: float | None = None) -> float:
+    """s_t = σ ν_t T_t tan θ (eq. 37 with the variant factor σ on the top shear stress).
+
+    σ defaults to the model's ``top_shear_scale`` (1 if the model has no such field). Written
+    from `boundary.top_pressure` rather than `boundary.top_shear` so that σ is applied exactly
+    once whether or not `boundary.top_shear` comes to include the model's factor.
+    """
+    if top_shear_scale is None:
+        top_shear_scale = float(getattr(model, "top_shear_scale", 1.0))
+    return boundary.top_pressure(model) * math.tan(model.theta) * top_shear_scale
+
+
+@dataclass
+class CheckReport:
+    ok: bool
+    failures: list[str] = field(default_factory=list)
+    values: dict[str, float] = field(default_factory=dict)
+
+    def to_dict(self) -> dict[str, Any]:
+        return {"ok": self.ok, "failures": list(self.failures), **self.values}
+
+
+def _trapz_cum(f: np.ndarray, z: np.ndarray) -> np.ndarray:
+    return np.concatenate([[0.0], np.cumsum(0.5 * (f[1:] + f[:-1]) * np.diff(z))])
+
+
+def _balance_error(X: np.ndarray, dX: np.ndarray, z: np.ndarray) -> float:
+    """max |X(z) − X(z_b) − ∫ dX dz| / (max|X| + max|∫|dX|dz|): integrated-form residual."""
+    integ = _trapz_cum(dX, z)
+    scale = float(np.max(np.abs(X)) + np.max(_trapz_cum(np.abs(dX), z))) or 1.0
+    return float(np.max(np.abs(X - X[0] - integ))) / scale
+
+
+def balance_errors(model: EKTModel, prof: dict[str, np.ndarray]) -> dict[str, float]:
+    """Integrated-form relative residuals of eqs. 18–20, 22, 24 and of p = f1 T on the profile."""
+    z, nu, s, u, Q, T = (np.asarray(prof[k], dtype=float) for k in ("z", "nu", "s", "u", "Q", "T"))
+    p = np.asarray(prof["p"], dtype=float)
+    f = model.functions(nu)
+    th = model.theta
+    sqT = np.sqrt(T)
+    du = s / (f["f2"] * sqT)
+    L = model.correlation_length(nu, du, T)
+    gamma = f["f3"] * T * sqT / L
+    # eq. 24 in integrated form: −Q/(f4 T^½) = T′ + (f5 T/f4) ν′ → integrate with respect to z
+    # T and ν themselves; the ν′ term is integrated as ∫ (f5 T/f4) dν (trapezoid in ν)
+    w = f["f5"] * T / f["f4"]
+    flux_lhs = T - T[0] + np.concatenate([[0.0], np.cumsum(0.5 * (w[1:] + w[:-1]) * np.diff(nu))])
+    flux_rhs = _trapz_cum(-Q / (f["f4"] * sqT), z)
+    flux_scale = float(np.max(np.abs(T)) + np.max(_trapz_cum(np.abs(Q / (f["f4"] * sqT)), z)))
+    return {
+        "p_f1T": float(np.max(np.abs(p - f["f1"] * T) / np.abs(p))),
+        "p_balance": _balance_error(p, -nu * math.cos(th), z),
+        "s_balance": _balance_error(s, -nu * math.sin(th) + model.wall_coeff * p, z),
+        "u_shear": _balance_error(u, du, z),
+        "Q_energy": _balance_error(Q, s * du - gamma, z),
+        "Q_flux_law": float(np.max(np.abs(flux_lhs - flux_rhs))) / flux_scale,
+    }
+
+
+def boundary_errors(model: EKTModel, prof: dict[str, np.ndarray], top_shear_scale: float | None = None) -> dict[str, float]:
+    """Relative residuals of the seven BCs (eqs. 36–42) evaluated from the profile's end values."""
+    z = np.asarray(prof["z"], dtype=float)
+    nu, s, u, Q, T = (np.asarray(prof[k], dtype=float) for k in ("nu", "s", "u", "Q", "T"))
+    P_t = boundary.top_pressure(model)
+    S_t = top_shear_target(model, top_shear_scale)
+    Q_t = boundary.top_flux(model, float(T[-1]))
+    if model.base == "richman":
+        u_bc = boundary.base_slip(model, float(nu[0]), float(s[0]), float(T[0]))
+        Q_bc = boundary.base_flux(model, float(nu[0]), float(s[0]), float(u[0]), float(T[0]))
+    else:
+        u_bc, Q_bc = float(model.u_b_measured), float(model.Q_b_measured)
+    # Simpson (composite, non-uniform points): the trapezoid's O(Δz²) error on a few hundred
+    # solver nodes is ~1e-6, the size of the required tolerance; Simpson's is ~1e-9 (measured).
+    mass = float(simpson(nu, x=z))
+    return {
+        "bc_top_pressure": abs(nu[-1] * T[-1] - P_t) / P_t,
+        "bc_top_shear": abs(s[-1] - S_t) / S_t,
+        "bc_top_flux": abs(Q[-1] - Q_t) / (abs(Q_t) + P_t * math.sqrt(T[-1])),
+        "bc_base_slip": abs(u[0] - u_bc) / (abs(u_bc) + math.sqrt(T[0])),
+        "bc_base_flux": abs(Q[0] - Q_bc) / (abs(s[0] * u[0]) + abs(Q_bc) + 1e-3),
+        "bc_base_z": abs(z[0] - model.z_b),
+        "mass": abs(mass - model.holdup) / model.holdup,
+    }
+
+
+def verify(model: EKTModel, prof: dict[str, np.ndarray], tol: float = 1e-6,
+           collocation_residual: float | None = None, balance_rtol: float | None = None,
+           top_shear_scale: float | None = None) -> CheckReport:
+    """All checks on ``prof`` (columns z, ν, s, u, Q, T, p, base to top) for ``model``.
+
+    ``tol``: the solver tolerance; BC residuals must be below max(10 tol, 1e-8) (the BVP imposes
+    them to ``tol``; the factor 10 absorbs the different scalings used here). ``balance_rtol``:
+    bound on the integrated balance residuals; by default max(1e-4, 100 tol). The trapezoid rule
+    on a profile of N points has a relative error ~ (H/N)² max|X″|/(12 max|X|); measured on the BVP
+    route's 2·10⁴-point profiles it is < 1e-7, while a wrong or missing term gives an error of
+    order 1: the bound catches wrong physics with a wide margin; a coarser route (FiPy cells) may
+    pass a looser, justified ``balance_rtol``.
+    ``collocation_residual``: the route's own residual, required ≤ tol when given.
+    """
+    fails: list[str] = []
+    vals: dict[str, float] = {}
+    keys = ("z", "nu", "s", "u", "Q", "T", "p")
+    for k in keys:
+        if k not in prof or len(prof[k]) < 3 or not np.all(np.isfinite(prof[k])):
+            return CheckReport(False, [f"profile column {k!r} missing, too short or not finite"], vals)
+    z, nu, s, T = (np.asarray(prof[k], dtype=float) for k in ("z", "nu", "s", "T"))
+    if np.any(np.diff(z) <= 0):
+        fails.append("z is not strictly increasing")
+    if not (np.all(nu > 0) and np.all(nu < model.nu_c)):
+        fails.append(f"nu outside (0, nu_c): range [{nu.min():.6g}, {nu.max():.6g}]")
+    if not np.all(T > 0):
+        fails.append(f"T not positive: min {T.min():.3g}")
+    if model.correlation and not np.all(s > 0):
+        fails.append(f"s not positive (L = f0 u'/T^1/2 must be > 0): min {s.min():.3g}")
+    if fails:
+        return CheckReport(False, fails, vals)
+    if collocation_residual is not None:
+        vals["collocation_residual"] = float(collocation_residual)
+        if not collocation_residual <= tol:
+            fails.append(f"collocation residual {collocation_residual:.3g} > tol {tol:g}")
+    bal = balance_errors(model, prof)
+    vals.update(bal)
+    brt = max(1e-4, 100 * tol) if balance_rtol is None else balance_rtol
+    for k, v in bal.items():
+        lim = 1e-9 if k == "p_f1T" else brt
+        if not v <= lim:
+            fails.append(f"{k} residual {v:.3g} > {lim:g}")
+    bce = boundary_errors(model, prof, top_shear_scale)
+    vals.update(bce)
+    bc_lim = max(10 * tol, 1e-8)
+    for k, v in bce.items():
+        lim = max(MASS_RTOL, tol) if k == "mass" else (1e-12 if k == "bc_base_z" else bc_lim)
+        if not v <= lim:
+            fails.append(f"{k} residual {v:.3g} > {lim:g}")
+    return CheckReport(not fails, fails, vals)

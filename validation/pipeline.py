@@ -53,6 +53,7 @@ class ValidateConfig:
     cache_root: Path = Path("runs/validate")
     dem_root: Path = Path("runs")
     max_particles: int = 4000
+    existence_time_limit_s: float = 900.0
     route_options: dict[str, dict[str, Any]] = field(default_factory=lambda: {"bvp": {}, "fipy": {}, "algebraic": {}})
     existence_en: tuple[float, ...] = (0.5, 0.6, 0.7)
     log: Callable[[str], None] = lambda msg: print(msg, file=sys.stderr, flush=True)
@@ -142,7 +143,7 @@ def existence_map(cache: Cache, cfg: ValidateConfig, sidewalls: bool = False) ->
                 for r in cfg.routes for en in cfg.existence_en]
     for route in cfg.routes:
         for en in cfg.existence_en:
-            model = EKTModel(en=en, theta_deg=20.0, sidewalls=sidewalls)
+            model = EKTModel(en=en, theta_deg=24.0, sidewalls=sidewalls)  # θ_start: the paper's lowest angle
             key = stage_key(route=route, model=model.to_dict(), code=code_hash(*CONTINUUM_CODE), kind="theta_max")
             stage = f"theta_max_{route}_en{en:g}" + ("_walls" if sidewalls else "")
             hit = None if cfg.force else cache.get("existence", stage, key)
@@ -155,7 +156,8 @@ def existence_map(cache: Cache, cfg: ValidateConfig, sidewalls: bool = False) ->
                 if route == "algebraic":
                     r = _theta_max_algebraic(model)
                 else:
-                    r = continuation.theta_max(model, route=route)
+                    r = continuation.theta_max(model, route=route, time_limit_s=cfg.existence_time_limit_s,
+                                               solve_opts=dict(cfg.route_options.get(route, {})) or None)
                     r = r if isinstance(r, dict) else dict(vars(r))
                 r.update(route=route, en=en, wall_s=time.perf_counter() - t0)
                 return r
@@ -515,7 +517,7 @@ def _cached_existence(cache: Cache, cfg: ValidateConfig) -> list[dict[str, Any]]
     rows = []
     for route in cfg.routes:
         for en in cfg.existence_en:
-            model = EKTModel(en=en, theta_deg=20.0)
+            model = EKTModel(en=en, theta_deg=24.0)
             key = stage_key(route=route, model=model.to_dict(), code=code_hash(*CONTINUUM_CODE), kind="theta_max")
             hit = cache.get("existence", f"theta_max_{route}_en{en:g}", key)
             if hit is not None:
@@ -523,12 +525,14 @@ def _cached_existence(cache: Cache, cfg: ValidateConfig) -> list[dict[str, Any]]
     return rows
 
 
+#: Continuum cost-sweep case when no paper scenario has a steady BVP solution: e_n = 0.5, θ = 24°
+#: with the top shear stress ×10, where the BVP route has a verified dense-core solution.
+COST_FALLBACK = dict(en=0.5, theta_deg=24.0, top_shear_scale=10.0)
+
+
 def _cost_case(results: dict[str, Any], scenarios: list) -> tuple[EKTModel | None, str]:
-    """The case for the continuum cost sweep: the first paper scenario the BVP solved, else en0.5-th24."""
+    """The case for the continuum cost sweep: the first paper scenario the BVP solved, else `COST_FALLBACK`."""
     for sid, e in results["scenarios"].items():
         if e["routes"].get("bvp", {}).get("status") == "ok" and not e["scenario"]["test_only"]:
             return EKTModel(**e["model"]), f"cost-{sid}"
-    for sc in scenarios:
-        if sc.id == "en0.5-th24":
-            return sc.model(), "cost-en0.5-th24"
-    return (scenarios[0].model(), f"cost-{scenarios[0].id}") if scenarios else (None, "")
+    return EKTModel(**COST_FALLBACK), "cost-en0.5-th24-top_shear_scale10"

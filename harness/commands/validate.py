@@ -19,6 +19,8 @@ def add_common(p: argparse.ArgumentParser) -> None:
     p.add_argument("--dem-root", default="runs", help="root of DEM run directories (default runs/)")
     p.add_argument("--no-existence", action="store_true", help="skip the theta_max existence map")
     p.add_argument("--no-cost", action="store_true", help="skip the accuracy-vs-cost sweeps")
+    p.add_argument("--time-limit", type=float, default=None,
+                   help="wall-clock limit (s) of each BVP/FiPy solve (default: the route's own, 60 s / 120 s)")
     p.add_argument("--json", action="store_true", help="print a JSON summary (report path, claims' verdicts, statuses)")
 
 
@@ -55,7 +57,15 @@ def config_from_args(args: argparse.Namespace):
         dem=not getattr(args, "no_dem", False), engine=args.engine, existence=not args.no_existence,
         cost=not args.no_cost, out=Path(args.out), cache_root=Path(args.cache), dem_root=Path(args.dem_root),
         max_particles=getattr(args, "max_particles", 4000),
+        route_options=_route_options(args),
     )
+
+
+def _route_options(args: argparse.Namespace) -> dict:
+    if args.time_limit is not None and not args.time_limit > 0:
+        raise ValueError(f"--time-limit must be > 0 seconds; got {args.time_limit}")
+    extra = {} if args.time_limit is None else {"time_limit_s": args.time_limit}
+    return {"algebraic": {}, "bvp": dict(extra), "fipy": dict(extra)}
 
 
 def run(args: argparse.Namespace) -> int:

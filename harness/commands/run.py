@@ -1,0 +1,74 @@
+"""``harness run``: run DEM scenarios (YADE) at a fidelity level, resumably, in parallel."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+
+from harness import scenarios as sc_mod
+from harness.dem import fidelity as fid_mod
+from harness.dem.engine_yade import INSTALL_HINT, YadeEngine
+from harness.dem.executor import RunTask, map_scenarios
+
+
+def register(sub) -> None:
+    p = sub.add_parser(
+        "run",
+        help="run DEM scenarios with YADE: settle, tilt, steady state, averaging",
+        description="Run scenarios with YADE (units d = rho_p = g = 1; times in (d/g)^1/2). Each run settles, "
+        "tilts, runs until kinetic energy and flow height are stationary (TOST equivalence test on the drift), "
+        "then records snapshots until the block-averaged standard error of the core nu, u, T reaches the "
+        "level's tolerance or its time cap. Results: RUNS/yade/<id>/<fidelity>/. A killed run resumes when "
+        "run again. --json ends with one JSON object per scenario (a list for several) with status "
+        "('ok' | 'not_steady' | 'failed' | 'invalid_input'), result_dir, steps, wall_s, steps_per_s, "
+        "t_steady, t_averaged, message.",
+    )
+    p.add_argument("scenario", nargs="*", help="scenario ids (or .toml paths)")
+    p.add_argument("--all", action="store_true", help="every scenario in validation/scenarios")
+    p.add_argument("--fidelity", default="smoke", choices=fid_mod.ORDER,
+                   help="fidelity level: " + "; ".join(f"{f.name}: {f.description}" for f in fid_mod.LADDER.values()))
+    p.add_argument("--root", default="runs", help="results root directory (default runs/)")
+    p.add_argument("--jobs", type=int, default=1, help="scenarios run side by side (each YADE -j1)")
+    p.add_argument("--scheduler", default=None, help="Dask scheduler address: submit the runs to that cluster")
+    p.add_argument("--no-resume", action="store_true", help="discard an existing run and start again")
+    p.add_argument("--timeout", type=float, default=None, help="wall-clock limit per scenario, seconds")
+    p.add_argument("--from-fidelity", default=None, choices=fid_mod.ORDER,
+                   help="start from this fidelity's end state of the same scenario (same particles)")
+    p.add_argument("--from-scenario", default=None,
+                   help="start from this scenario's end state at the same fidelity (e.g. a neighbouring angle)")
+    p.add_argument("--quiet", action="store_true", help="no progress lines")
+    p.add_argument("--json", action="store_true", help="end with the JSON result(s)")
+    p.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    if args.jobs < 1:
+        raise ValueError(f"--jobs must be >= 1; got {args.jobs}")
+    ids = [s.id for s in sc_mod.load_all()] if args.all else args.scenario
+    if not ids:
+        raise ValueError("name at least one scenario (see `harness scenarios`) or use --all")
+    scs = [sc_mod.get(i) for i in ids]  # invalid input fails here, before anything runs
+    if not YadeEngine().available():
+        print(f"harness run: error: {INSTALL_HINT}", file=sys.stderr)
+        if args.json:
+            print(json.dumps({"status": "failed", "result_dir": None, "steps": 0, "wall_s": 0.0, "steps_per_s": 0.0,
+                              "t_steady": None, "t_averaged": None, "message": INSTALL_HINT}))
+        return 3
+    tasks = []
+    for s in scs:
+        start = None
+        if args.from_fidelity:
+            start = (s.id, args.from_fidelity)
+        elif args.from_scenario:
+            start = (args.from_scenario, args.fidelity)
+        tasks.append(RunTask(s, args.fidelity, root=args.root, resume=not args.no_resume, timeout_s=args.timeout,
+                             start_from=start, progress=not args.quiet and len(scs) == 1 and not args.scheduler))
+    results = map_scenarios(tasks, jobs=args.jobs, scheduler=args.scheduler)
+    for r in results:
+        print(f"{r.scenario}/{r.fidelity}: {r.status} - {r.message}", file=sys.stderr)
+    if args.json:
+        out = [r.to_dict() for r in results]
+        print(json.dumps(out[0] if len(out) == 1 else out, indent=2))
+    bad = {"invalid_input": 2, "failed": 1}
+    return max((bad.get(r.status, 0) for r in results), default=0)

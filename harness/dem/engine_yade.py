@@ -1,0 +1,183 @@
+"""The YADE engine: write the generated script, run one segment as a subprocess, read its output.
+
+YADE runs on the system python (``yade -n -j1 -x script.py control.json``); the harness never
+imports it. All exchange is by files: the control JSON in, the segment's status JSON,
+energy CSV, snapshots and the checkpoint (``O.save``, binary + gzip) out.
+
+The lifecycle (`harness.dem.lifecycle`) only uses the small interface of `Engine`:
+``available()``, ``version()``, ``write_script(...)``, ``run_segment(...)`` and
+``checkpoint_suffix``; a LAMMPS engine can implement the same.
+"""
+
+from __future__ import annotations
+
+import ctypes
+import json
+import os
+import queue
+import re
+import shutil
+import signal
+import subprocess
+import threading
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Callable
+
+from yade_scripts.generate import generate, script_digest
+
+INSTALL_HINT = (
+    "yade is not on PATH: install it with `sudo apt-get install yade` (Debian/Ubuntu; ~1.5 GB), "
+    "or run ./scripts/setup, or set EKT_YADE=/path/to/yade"
+)
+
+_PROGRESS = re.compile(r"EKT-PROGRESS t=(\S+) iter=(\d+) sps=(\S+) KE=(\S+) h=(\S+) u=(\S+)")
+
+
+@dataclass
+class SegmentResult:
+    ok: bool
+    failure: str | None  # None | "crash" | "timeout" | "escape" | "missing_output"
+    message: str
+    status: dict = field(default_factory=dict)
+    returncode: int | None = None
+    wall_s: float = 0.0
+
+
+def _die_with_parent() -> None:  # pragma: no cover - runs in the child
+    """Ask Linux to SIGKILL the YADE child when the harness dies (a killed run leaves no orphan)."""
+    try:
+        ctypes.CDLL("libc.so.6").prctl(1, signal.SIGKILL)  # PR_SET_PDEATHSIG
+    except Exception:
+        pass
+
+
+class YadeEngine:
+    name = "yade"
+    checkpoint_suffix = ".bin.gz"
+    install_hint = INSTALL_HINT
+
+    def __init__(self, executable: str | None = None, threads: int = 1):
+        self.executable = executable or os.environ.get("EKT_YADE") or "yade"
+        self.threads = threads
+
+    # ---------------------------------------------------------------- discovery
+    def path(self) -> str | None:
+        return shutil.which(self.executable)
+
+    def available(self) -> bool:
+        return self.path() is not None
+
+    def require(self) -> str:
+        p = self.path()
+        if p is None:
+            raise FileNotFoundError(INSTALL_HINT)
+        return p
+
+    _version_cache: dict = {}
+
+    def version(self) -> str:
+        """YADE's version string (from ``yade --version``; cached)."""
+        p = self.require()
+        if p not in self._version_cache:
+            try:
+                out = subprocess.run([p, "--version"], capture_output=True, text=True, timeout=60).stdout
+                m = re.search(r"Yade\s+(\S+)", out)
+                self._version_cache[p] = m.group(1) if m else out.strip().splitlines()[0]
+            except Exception as exc:  # noqa: BLE001 - a version probe must not sink a run
+                self._version_cache[p] = f"unknown ({exc})"
+        return self._version_cache[p]
+
+    # ---------------------------------------------------------------- script
+    def write_script(self, path: Path, scenario, fidelity_name: str, contact) -> str:
+        """Write the generated script (atomically) and return its sha256."""
+        text = generate(scenario, fidelity_name, contact)
+        tmp = path.with_suffix(".tmp")
+        tmp.write_text(text)
+        os.replace(tmp, path)
+        return script_digest(text)
+
+    # ---------------------------------------------------------------- one segment
+    def run_segment(self, script: Path, control: dict, workdir: Path, log_path: Path,
+                    timeout_s: float | None = None,
+                    on_progress: Callable[[dict], None] | None = None) -> SegmentResult:
+        """Run one segment; never raises for a failed simulation (the failure is classified)."""
+        exe = self.require()
+        ctl_path = workdir / "control.json"
+        ctl_path.write_text(json.dumps(control, indent=1))
+        status_path = Path(control["status_json"])
+        if status_path.exists():
+            status_path.unlink()
+        cmd = [exe, "-n", f"-j{self.threads}", "-x", str(Path(script).resolve()), str(ctl_path.resolve())]
+        t0 = time.monotonic()
+        with open(log_path, "a") as log:
+            log.write(f"\n=== segment {control.get('segment')}: {' '.join(cmd)}\n")
+            log.flush()
+            proc = subprocess.Popen(cmd, cwd=workdir, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
+                                    text=True, bufsize=1, preexec_fn=_die_with_parent)
+            lines: queue.Queue = queue.Queue()
+
+            def reader() -> None:
+                for line in proc.stdout:  # type: ignore[union-attr]
+                    lines.put(line)
+                lines.put(None)
+
+            th = threading.Thread(target=reader, daemon=True)
+            th.start()
+            timed_out = False
+            while True:
+                remaining = None if timeout_s is None else timeout_s - (time.monotonic() - t0)
+                if remaining is not None and remaining <= 0:
+                    timed_out = True
+                    proc.kill()
+                    break
+                try:
+                    line = lines.get(timeout=0.5 if remaining is None else min(0.5, remaining))
+                except queue.Empty:
+                    continue
+                if line is None:
+                    break
+                log.write(line)
+                m = _PROGRESS.search(line)
+                if m and on_progress:
+                    on_progress(dict(t=float(m.group(1)), iter=int(m.group(2)), sps=float(m.group(3)),
+                                     KE=float(m.group(4)), h=float(m.group(5)), u=float(m.group(6))))
+            rc = proc.wait()
+            th.join(timeout=5)
+            while not lines.empty():
+                line = lines.get()
+                if line:
+                    log.write(line)
+            wall = time.monotonic() - t0
+            log.write(f"=== segment {control.get('segment')} exit code {rc}, {wall:.1f} s\n")
+        if timed_out:
+            return SegmentResult(False, "timeout", f"YADE segment killed after the {timeout_s:g} s timeout",
+                                 returncode=rc, wall_s=wall)
+        status = {}
+        if status_path.exists():
+            try:
+                status = json.loads(status_path.read_text())
+            except json.JSONDecodeError:
+                status = {}
+        if status.get("ok") is False:
+            return SegmentResult(False, status.get("failure", "crash"), status.get("message", ""), status, rc, wall)
+        if rc != 0:
+            tail = _tail(log_path, 6)
+            return SegmentResult(False, "crash", f"YADE exited with code {rc}: {tail}", status, rc, wall)
+        if not status or not Path(control["save"]).exists():
+            return SegmentResult(False, "missing_output", "YADE ended without writing its status or checkpoint",
+                                 status, rc, wall)
+        return SegmentResult(True, None, "", status, rc, wall)
+
+
+def _tail(path: Path, n: int) -> str:
+    try:
+        lines = [ln.strip() for ln in Path(path).read_text(errors="replace").splitlines() if ln.strip()]
+    except OSError:
+        return ""
+    return " | ".join(lines[-n:])
+
+
+def script_sha(text: str) -> str:
+    return script_digest(text)

@@ -1,0 +1,83 @@
+"""Parallel sweeps of independent DEM runs: local threads or a Dask distributed cluster.
+
+Each task is one `run_scenario` call; the heavy work happens in the YADE subprocess, so the
+local executor uses threads (``jobs`` YADE processes side by side, each ``-j1``). The Dask
+executor submits the same picklable tasks to a cluster (``scheduler`` = address such as
+``tcp://host:8786``, or a ``distributed.Client``); every worker needs this package and YADE
+installed and a shared ``root`` directory (or collect the result directories afterwards).
+Failures never propagate: every task returns a `RunResult`.
+"""
+
+from __future__ import annotations
+
+from concurrent.futures import ThreadPoolExecutor
+from dataclasses import dataclass
+from typing import Any, Callable, Sequence
+
+from .lifecycle import RunResult, result_dir, run_scenario
+
+
+@dataclass(frozen=True)
+class RunTask:
+    """Arguments of one `run_scenario` call (picklable)."""
+
+    scenario: Any  # Scenario or id
+    fidelity: Any = "smoke"  # name or Fidelity
+    root: str = "runs"
+    resume: bool = True
+    timeout_s: float | None = None
+    start_from: tuple[str, str] | None = None
+    progress: bool = False
+
+
+def run_task(task: RunTask) -> RunResult:
+    """Run one task; any unexpected exception becomes a ``failed`` result with its message."""
+    try:
+        return run_scenario(task.scenario, task.fidelity, root=task.root, resume=task.resume,
+                            timeout_s=task.timeout_s, progress=task.progress, start_from=task.start_from)
+    except Exception as exc:  # noqa: BLE001 - one broken task must not sink a sweep
+        sid = getattr(task.scenario, "id", str(task.scenario))
+        fname = getattr(task.fidelity, "name", str(task.fidelity))
+        return RunResult("failed", str(result_dir(sid, fname, task.root)), message=f"{type(exc).__name__}: {exc}",
+                         scenario=sid, fidelity=fname, failure="exception")
+
+
+class LocalExecutor:
+    def __init__(self, jobs: int = 1):
+        if jobs < 1:
+            raise ValueError(f"jobs must be >= 1; got {jobs}")
+        self.jobs = jobs
+
+    def map(self, fn: Callable, tasks: Sequence) -> list:
+        if self.jobs == 1:
+            return [fn(t) for t in tasks]
+        with ThreadPoolExecutor(max_workers=self.jobs) as pool:
+            return list(pool.map(fn, tasks))
+
+
+class DaskExecutor:
+    def __init__(self, scheduler):
+        try:
+            from distributed import Client
+        except ImportError as exc:  # pragma: no cover - depends on the optional extra
+            raise ValueError("--scheduler needs Dask: pip install 'ekt-harness[dask]'") from exc
+        self._own = not isinstance(scheduler, Client)
+        self.client = Client(scheduler) if self._own else scheduler
+
+    def map(self, fn: Callable, tasks: Sequence) -> list:
+        try:
+            futures = self.client.map(fn, list(tasks), pure=False)
+            return self.client.gather(futures)
+        finally:
+            if self._own:
+                self.client.close()
+
+
+def make_executor(jobs: int = 1, scheduler=None):
+    return DaskExecutor(scheduler) if scheduler else LocalExecutor(jobs)
+
+
+def map_scenarios(tasks: Sequence[RunTask], jobs: int = 1, scheduler=None,
+                  fn: Callable[[RunTask], RunResult] = run_task) -> list[RunResult]:
+    """Run independent tasks concurrently; results in the order of ``tasks``."""
+    return make_executor(jobs, scheduler).map(fn, tasks)

@@ -1,0 +1,515 @@
+"""Run lifecycle of one DEM scenario at one fidelity: settle → tilt → steady → average.
+
+Units d = ρ_p = g = 1 (times in (d/g)^½). Engine-neutral: the engine (`engine_yade.YadeEngine`)
+runs *segments* (a checkpoint in, a checkpoint out); this module decides what each segment does,
+tests for steady state between segments, keeps the persistent state, and classifies failures.
+
+Persistent state ``state.json`` (written atomically after every segment) names the latest
+checkpoint and its sha256; the two previous states are kept as fall-backs. A killed run resumes
+from its last checkpoint with the same call; a checkpoint whose hash does not match (corrupted)
+is discarded and the run falls back to the previous one, or starts cleanly from scratch.
+A run may start from another run's end state (``start_from``): a longer fidelity with the same
+particles, or a neighbouring angle (as the paper did by raising θ).
+
+Result directory ``<root>/<engine>/<scenario_id>/<fidelity>/``: ``provenance.json``,
+``status.json``, ``energy.csv`` (t, KE, h, u_mean, steps), ``snapshots/snap_*.npz``, ``run.log``,
+``checkpoints/``, ``script.py``, ``segments/``.
+"""
+
+from __future__ import annotations
+
+import fcntl
+import hashlib
+import json
+import math
+import os
+import platform
+import shutil
+import subprocess
+import sys
+import time
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from continuum.result import atomic_write_text
+
+from . import fidelity as fid_mod
+from . import profiles, steady
+from .contact import ContactParameters
+from .engine_yade import YadeEngine
+
+STATUSES = ("ok", "not_steady", "failed", "invalid_input")
+STATE_VERSION = 1
+
+
+@dataclass
+class RunResult:
+    """Outcome of `run_scenario` (the object ``harness run --json`` prints)."""
+
+    status: str
+    result_dir: str
+    steps: int = 0
+    wall_s: float = 0.0
+    steps_per_s: float = 0.0
+    t_steady: float | None = None
+    t_averaged: float | None = None
+    message: str = ""
+    scenario: str = ""
+    fidelity: str = ""
+    failure: str | None = None
+    n_snapshots: int = 0
+    core: dict = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        if self.status not in STATUSES:
+            raise ValueError(f"status must be one of {STATUSES}; got {self.status!r}")
+
+    def to_dict(self) -> dict[str, Any]:
+        return _clean(asdict(self))
+
+
+def _clean(obj):
+    if isinstance(obj, dict):
+        return {k: _clean(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [_clean(v) for v in obj]
+    if isinstance(obj, (float, np.floating)):
+        v = float(obj)
+        return v if math.isfinite(v) else None
+    if isinstance(obj, (np.integer,)):
+        return int(obj)
+    if isinstance(obj, np.ndarray):
+        return _clean(obj.tolist())
+    return obj
+
+
+def result_dir(scenario_id: str, fidelity: str, root: str | os.PathLike = "runs", engine: str = "yade") -> Path:
+    """``<root>/<engine>/<scenario_id>/<fidelity>/``."""
+    return Path(root) / engine / scenario_id / fidelity
+
+
+def _sha256(path: Path) -> str:
+    h = hashlib.sha256()
+    with open(path, "rb") as fh:
+        for chunk in iter(lambda: fh.read(1 << 20), b""):
+            h.update(chunk)
+    return h.hexdigest()
+
+
+def _write_json(path: Path, obj: dict) -> None:
+    atomic_write_text(path, json.dumps(_clean(obj), indent=2) + "\n")
+
+
+def code_version() -> str:
+    from harness import __version__
+
+    rev = ""
+    try:
+        rev = subprocess.run(["git", "rev-parse", "--short", "HEAD"], capture_output=True, text=True, timeout=10,
+                             cwd=Path(__file__).resolve().parent).stdout.strip()
+    except Exception:  # noqa: BLE001
+        pass
+    return f"{__version__}+{rev}" if rev else __version__
+
+
+class _Progress:
+    """One line per progress report: time, steps/s, KE, ETA to the phase's time cap."""
+
+    def __init__(self, enabled: bool, label: str, dt: float):
+        self.enabled = enabled
+        self.label = label
+        self.dt = dt
+        self.phase = ""
+        self.t_cap = None
+        self.t_wall0 = time.monotonic()
+
+    def __call__(self, p: dict) -> None:
+        if not self.enabled:
+            return
+        eta = ""
+        if self.t_cap is not None and p.get("sps", 0) > 0:
+            rate = p["sps"] * self.dt  # simulated time per wall second
+            eta = f"  ETA <= {max(0.0, self.t_cap - p['t']) / rate:.0f} s (phase cap)"
+        print(f"[{self.label}] {self.phase:8s} t={p['t']:.2f} (d/g)^1/2  {p['sps']:.0f} steps/s  KE={p['KE']:.4g}"
+              f"  h={p['h']:.2f}  u={p['u']:.3f}{eta}", file=sys.stderr, flush=True)
+
+
+def run_scenario(scenario, fidelity="smoke", *, root: str | os.PathLike = "runs", resume: bool = True,
+                 timeout_s: float | None = None, progress: bool = True, start_from=None,
+                 engine: YadeEngine | None = None) -> RunResult:
+    """Run (or resume) one scenario at one fidelity; never raises for a failed simulation.
+
+    ``scenario``: a `harness.scenarios.Scenario` or its id. ``fidelity``: a level name or a
+    `Fidelity`. ``timeout_s``: wall-clock limit of this call (a timeout is a classified failure;
+    the run can be resumed later). ``start_from``: ``(scenario_id, fidelity_name)`` of a finished
+    run whose end state this run starts from (same particle numbers and tile required).
+    """
+    from harness import scenarios as sc_mod
+
+    engine = engine or YadeEngine()
+    try:
+        sc = scenario if isinstance(scenario, sc_mod.Scenario) else sc_mod.get(scenario)
+        fid = fid_mod.get(fidelity)
+        eff = fid.apply(sc)
+        contact = ContactParameters.from_restitution(eff.en, eff.kn, eff.mu if "friction" in eff.effects() else 0.0,
+                                                     eff.mu_wall)
+    except (ValueError, FileNotFoundError) as exc:
+        sid = getattr(scenario, "id", str(scenario))
+        fname = getattr(fidelity, "name", str(fidelity))
+        return RunResult("invalid_input", str(result_dir(sid, fname, root, engine.name)), message=str(exc),
+                         scenario=sid, fidelity=fname)
+    rdir = result_dir(sc.id, fid.name, root, engine.name)
+    if not engine.available():
+        return RunResult("failed", str(rdir), message=getattr(engine, "install_hint", engine_hint()),
+                         scenario=sc.id, fidelity=fid.name,
+                         failure="no_engine")
+    rdir.mkdir(parents=True, exist_ok=True)
+    lock = open(rdir / "run.lock", "w")
+    try:
+        fcntl.flock(lock, fcntl.LOCK_EX | fcntl.LOCK_NB)
+    except BlockingIOError:
+        lock.close()
+        return RunResult("failed", str(rdir), message=f"another process is running {rdir}", scenario=sc.id,
+                         fidelity=fid.name, failure="locked")
+    try:
+        return _Run(sc, eff, fid, contact, rdir, engine, resume, timeout_s, progress, start_from, root).execute()
+    finally:
+        fcntl.flock(lock, fcntl.LOCK_UN)
+        lock.close()
+
+
+def engine_hint() -> str:
+    from .engine_yade import INSTALL_HINT
+
+    return INSTALL_HINT
+
+
+class _Run:
+    def __init__(self, sc, eff, fid, contact, rdir: Path, engine, resume, timeout_s, progress, start_from, root):
+        self.sc, self.eff, self.fid, self.contact = sc, eff, fid, contact
+        self.dir, self.engine, self.timeout_s = rdir, engine, timeout_s
+        self.resume, self.start_from, self.root = resume, start_from, root
+        self.progress = _Progress(progress, f"{sc.id}/{fid.name}", contact.dt)
+        self.ckdir = rdir / "checkpoints"
+        self.segdir = rdir / "segments"
+        self.snapdir = rdir / "snapshots"
+        self.log = rdir / "run.log"
+        self.state_path = rdir / "state.json"
+        self.t_call0 = time.monotonic()
+        self.notes: list[str] = []
+
+    # ------------------------------------------------------------ state handling
+    def fingerprint(self) -> str:
+        d = {"scenario": self.eff.digest(), "contact": self.contact.to_dict(),
+             "fidelity": {k: v for k, v in self.fid.to_dict().items() if k != "timeout_s"}}
+        return hashlib.sha256(json.dumps(_clean(d), sort_keys=True).encode()).hexdigest()
+
+    def fresh_state(self) -> dict:
+        return {"version": STATE_VERSION, "fingerprint": self.fingerprint(), "phase": "settle", "segment": 0,
+                "checkpoint": None, "checkpoint_sha256": None, "t": 0.0, "iter": 0, "t_tilt": None,
+                "t_steady": None, "t_avg0": None, "snapshot_index": 0, "segments": [], "steps": 0,
+                "wall_s": 0.0, "verdict": None, "history": [], "reset_contacts": False, "start_from": None,
+                "resumes": 0, "recovered": []}
+
+    def clean_dir(self) -> None:
+        for sub in (self.ckdir, self.segdir, self.snapdir):
+            shutil.rmtree(sub, ignore_errors=True)
+        for f in ("state.json", "energy.csv", "status.json", "provenance.json"):
+            (self.dir / f).unlink(missing_ok=True)
+
+    def load_state(self) -> dict:
+        if not self.resume or not self.state_path.exists():
+            self.clean_dir()
+            return self.fresh_state()
+        try:
+            st = json.loads(self.state_path.read_text())
+        except (json.JSONDecodeError, OSError):
+            self.notes.append("state.json unreadable: restarted from scratch")
+            self.clean_dir()
+            return self.fresh_state()
+        if st.get("fingerprint") != self.fingerprint() or st.get("version") != STATE_VERSION:
+            self.notes.append("scenario, contact or fidelity parameters changed: restarted from scratch")
+            self.clean_dir()
+            return self.fresh_state()
+        if st.get("checkpoint") is None:
+            self.clean_dir()
+            return self.fresh_state()
+        # Verify the checkpoint; fall back through the history on corruption.
+        for cand in [st] + list(reversed(st.get("history", []))):
+            p = self.dir / cand["checkpoint"]
+            if p.exists() and _sha256(p) == cand["checkpoint_sha256"]:
+                break
+            self.notes.append(f"checkpoint {cand['checkpoint']} missing or failed its sha256 check")
+        else:
+            self.notes.append("no valid checkpoint left: restarted cleanly from scratch")
+            rec = st.get("recovered", []) + [st["checkpoint"]]
+            self.clean_dir()
+            fresh = self.fresh_state()
+            fresh["recovered"] = rec
+            return fresh
+        if cand is not st:
+            self.notes.append(f"fell back to {cand['checkpoint']}")
+            back = dict(st)
+            back.update(cand)
+            back["history"] = [h for h in st["history"] if h["segment"] < cand["segment"]]
+            back["recovered"] = st.get("recovered", []) + [st["checkpoint"]]
+            back.pop("final_status", None)
+            back.pop("final_message", None)
+            st = back
+        if st["phase"] != "done":
+            st["resumes"] = st.get("resumes", 0) + 1
+        self.rollback(st)
+        return st
+
+    def rollback(self, st: dict) -> None:
+        """Delete outputs newer than the state (snapshots beyond its index, later segments)."""
+        keep = {s["name"] for s in st["segments"]}
+        if self.segdir.exists():
+            for f in self.segdir.iterdir():
+                if f.name.split(".")[0] not in keep:
+                    f.unlink()
+        if self.snapdir.exists():
+            for f in self.snapdir.glob("snap_*.npz*"):
+                try:
+                    idx = int(f.name[5:11])
+                except ValueError:
+                    idx = 10**9
+                if idx >= st["snapshot_index"] or not f.name.endswith(".npz"):
+                    f.unlink()
+        if self.ckdir.exists():
+            used = {st.get("checkpoint")} | {h.get("checkpoint") for h in st.get("history", [])}
+            for f in self.ckdir.iterdir():
+                if f"checkpoints/{f.name}" not in used:
+                    f.unlink()
+        self.write_energy(st)
+
+    def save_state(self, st: dict) -> None:
+        _write_json(self.state_path, st)
+
+    def write_energy(self, st: dict) -> None:
+        rows = ["t,KE,h,u_mean,steps"]
+        for s in st["segments"]:
+            p = self.segdir / f"{s['name']}.energy.csv"
+            if p.exists():
+                rows += p.read_text().strip().splitlines()[1:]
+        atomic_write_text(self.dir / "energy.csv", "\n".join(rows) + "\n")
+
+    def energy(self, st: dict) -> dict[str, np.ndarray]:
+        arrs = {k: [] for k in ("t", "KE", "h", "u_mean")}
+        for s in st["segments"]:
+            p = self.segdir / f"{s['name']}.energy.csv"
+            if p.exists() and p.stat().st_size > 0:
+                a = np.loadtxt(p, delimiter=",", skiprows=1, ndmin=2)
+                if a.size:
+                    for j, k in enumerate(arrs):
+                        arrs[k].append(a[:, j])
+        return {k: (np.concatenate(v) if v else np.zeros(0)) for k, v in arrs.items()}
+
+    # ------------------------------------------------------------ start from another run
+    def adopt_start(self, st: dict) -> str | None:
+        sid, fname = self.start_from
+        src = result_dir(sid, fname, self.root, self.engine.name)
+        try:
+            sst = json.loads((src / "state.json").read_text())
+            prov = json.loads((src / "provenance.json").read_text())
+        except (OSError, json.JSONDecodeError):
+            return f"start_from {sid}/{fname}: no finished run at {src}"
+        o = prov.get("effective_scenario", {})
+        for k in ("n_flowing", "n_base", "lx", "ly", "sidewalls", "mu"):
+            if o.get(k) != getattr(self.eff, k):
+                return f"start_from {sid}/{fname}: incompatible ({k} = {o.get(k)} here {getattr(self.eff, k)})"
+        ck = src / sst["checkpoint"]
+        if not ck.exists() or _sha256(ck) != sst["checkpoint_sha256"]:
+            return f"start_from {sid}/{fname}: its checkpoint is missing or corrupted"
+        self.ckdir.mkdir(parents=True, exist_ok=True)
+        dst = self.ckdir / f"ckpt_0000{self.engine.checkpoint_suffix}"
+        shutil.copyfile(ck, dst)
+        st.update(phase="flow", checkpoint=f"checkpoints/{dst.name}", checkpoint_sha256=_sha256(dst),
+                  t=sst["t"], iter=sst["iter"], t_tilt=sst["t"],
+                  reset_contacts=prov.get("contact") != _clean(self.contact.to_dict()),
+                  start_from={"scenario": sid, "fidelity": fname, "t": sst["t"]})
+        return None
+
+    # ------------------------------------------------------------ segments
+    def control(self, st: dict, name: str) -> dict:
+        fid = self.fid
+        c: dict[str, Any] = {
+            "segment": name, "log_dt": fid.log_dt, "progress_s": 5.0,
+            "energy_csv": str((self.segdir / f"{name}.energy.csv").resolve()),
+            "status_json": str((self.segdir / f"{name}.status.json").resolve()),
+            "save": str((self.ckdir / f"ckpt_{st['segment'] + 1:04d}{self.engine.checkpoint_suffix}").resolve()),
+        }
+        if st["checkpoint"] is None:
+            c["action"] = "build"
+        else:
+            c["action"] = "continue"
+            c["load"] = str((self.dir / st["checkpoint"]).resolve())
+            c["reset_contacts"] = bool(st.get("reset_contacts"))
+        t = st["t"]
+        if st["phase"] == "settle":
+            c.update(theta_deg=0.0, t_end=min(fid.settle_t_max, t + fid.segment_t), stop_ke=fid.settle_ke,
+                     min_t=min(1.0, fid.settle_t_max))
+            self.progress.t_cap = fid.settle_t_max
+        elif st["phase"] == "flow":
+            c.update(theta_deg=self.eff.theta, t_end=min(st["t_tilt"] + fid.flow_t_max, t + fid.segment_t))
+            self.progress.t_cap = st["t_tilt"] + fid.flow_t_max
+        else:  # average
+            c.update(theta_deg=self.eff.theta, t_end=min(st["t_avg0"] + self.avg_cap(st), t + fid.segment_t),
+                     snapshot_dir=str(self.snapdir.resolve()), snapshot_dt=fid.snapshot_dt,
+                     snapshot_index=st["snapshot_index"])
+            self.progress.t_cap = st["t_avg0"] + self.avg_cap(st)
+        self.progress.phase = st["phase"]
+        return c
+
+    def avg_cap(self, st: dict) -> float:
+        return self.fid.avg_t_max if st.get("verdict", {}) and st["verdict"].get("steady") else self.fid.avg_t_min
+
+    def remaining_timeout(self) -> float | None:
+        if self.timeout_s is None:
+            return self.fid.timeout_s
+        return self.timeout_s - (time.monotonic() - self.t_call0)
+
+    def execute(self) -> RunResult:
+        st = self.load_state()
+        if st["phase"] == "done" and (self.dir / "status.json").exists():
+            d = json.loads((self.dir / "status.json").read_text())
+            return RunResult(**{k: d.get(k) for k in RunResult.__dataclass_fields__ if k in d})
+        if st["checkpoint"] is None and self.start_from is not None:
+            err = self.adopt_start(st)
+            if err:
+                return self.finish(st, "invalid_input", err)
+        for d in (self.ckdir, self.segdir, self.snapdir):
+            d.mkdir(parents=True, exist_ok=True)
+        script = self.dir / "script.py"
+        self.script_sha = self.engine.write_script(script, self.eff, self.fid.name, self.contact)
+        self.save_state(st)
+        while st["phase"] != "done":
+            rem = self.remaining_timeout()
+            if rem is not None and rem <= 0:
+                return self.finish(st, "failed", "timeout: the run stopped at its wall-clock limit; "
+                                   "run again to resume", failure="timeout")
+            name = f"seg_{st['segment'] + 1:04d}"
+            ctl = self.control(st, name)
+            res = self.engine.run_segment(script, ctl, self.dir, self.log, rem, self.progress)
+            if not res.ok:
+                return self.finish(st, "failed", f"{res.failure}: {res.message} (log: {self.log})",
+                                   failure=res.failure)
+            s = res.status
+            prev = {k: st[k] for k in ("segment", "checkpoint", "checkpoint_sha256", "t", "iter", "phase",
+                                       "snapshot_index", "t_tilt", "t_steady", "t_avg0", "verdict")}
+            prev["segments"] = list(st["segments"])
+            st["history"] = (st["history"] + [prev])[-2:] if st["checkpoint"] else st["history"]
+            st["segment"] += 1
+            st["segments"].append({"name": name, "phase": st["phase"], "t_end": s["t"], "steps": s["steps"],
+                                   "wall_s": s["wall_s"], "steps_per_s": s["steps_per_s"]})
+            st["checkpoint"] = f"checkpoints/{Path(ctl['save']).name}"
+            st["checkpoint_sha256"] = _sha256(Path(ctl["save"]))
+            st.update(t=s["t"], iter=s["iter"], steps=st["steps"] + s["steps"], wall_s=st["wall_s"] + s["wall_s"],
+                      snapshot_index=s.get("snapshot_index", st["snapshot_index"]), reset_contacts=False,
+                      engine_version=s.get("engine_version") or s.get("yade_version", ""))
+            self.write_energy(st)
+            self.advance(st, s)
+            self.save_state(st)
+        return self.finish(st, st["final_status"], st["final_message"])
+
+    def advance(self, st: dict, s: dict) -> None:
+        fid = self.fid
+        if st["phase"] == "settle":
+            if s.get("stop") == "ke_below" or st["t"] >= fid.settle_t_max - 1e-9:
+                st["phase"], st["t_tilt"] = "flow", st["t"]
+        elif st["phase"] == "flow":
+            tf = st["t"] - st["t_tilt"]
+            if tf >= max(fid.flow_t_min, fid.steady_window) - 1e-9:
+                e = self.energy(st)
+                sel = e["t"] > st["t_tilt"]
+                v = steady.steady_verdict(e["t"][sel], {"KE": e["KE"][sel], "h": e["h"][sel]},
+                                          fid.steady_window, fid.steady_tol)
+                st["verdict"] = dict(v.to_dict(), t=st["t"])
+                if v.steady:
+                    st.update(phase="average", t_steady=tf, t_avg0=st["t"])
+                elif tf >= fid.flow_t_max - 1e-9:
+                    st.update(phase="average", t_steady=None, t_avg0=st["t"])
+        elif st["phase"] == "average":
+            ta = st["t"] - st["t_avg0"]
+            steady_ok = bool(st["verdict"] and st["verdict"].get("steady"))
+            stats = self.core_stats()
+            st["core"] = stats
+            if ta >= fid.avg_t_min - 1e-9:
+                conv = stats.get("max_core_relse", math.inf) <= fid.avg_tol
+                if not steady_ok:
+                    st.update(phase="done", final_status="not_steady",
+                              final_message=f"no steady state within {fid.flow_t_max:g} (d/g)^1/2 of flow "
+                              f"({st['verdict']['reason'] if st['verdict'] else ''}); recorded {ta:.3g} "
+                              "(d/g)^1/2 of snapshots anyway")
+                elif conv:
+                    st.update(phase="done", final_status="ok",
+                              final_message=f"steady after {st['t_steady']:.3g} (d/g)^1/2; core profiles "
+                              f"converged (max relative SE {stats['max_core_relse']:.3g} <= {fid.avg_tol:g})")
+                elif ta >= fid.avg_t_max - 1e-9:
+                    st.update(phase="done", final_status="ok",
+                              final_message=f"steady after {st['t_steady']:.3g} (d/g)^1/2; averaging stopped at "
+                              f"the time cap {fid.avg_t_max:g} with max relative SE "
+                              f"{stats.get('max_core_relse', math.inf):.3g} > {fid.avg_tol:g}")
+
+    def core_stats(self) -> dict:
+        snaps = sorted(self.snapdir.glob("snap_*.npz"))
+        if len(snaps) < 4:
+            return {"n_snapshots": len(snaps), "max_core_relse": math.inf}
+        a = profiles.averaged(snaps)
+        return {k: a[k] for k in ("n_snapshots", "h", "nu_core", "u_core", "T_core", "u_b", "nu_core_relse",
+                                  "u_core_relse", "T_core_relse", "max_core_relse")}
+
+    def base_gap(self) -> float | None:
+        """Measured mean edge gap of the generated glued layer (first snapshot), for the report."""
+        snaps = sorted(self.snapdir.glob("snap_*.npz")) if self.snapdir.exists() else []
+        if not snaps or self.eff.n_base < 3:
+            return None
+        try:
+            with np.load(snaps[0]) as z:
+                return profiles.base_edge_gap({k: z[k] for k in ("pos", "fixed", "radius", "box", "periodic")})
+        except Exception:  # noqa: BLE001 - a diagnostic must not sink a run
+            return None
+
+    # ------------------------------------------------------------ results
+    def finish(self, st: dict, status: str, message: str, failure: str | None = None) -> RunResult:
+        n_snap = len(list(self.snapdir.glob("snap_*.npz"))) if self.snapdir.exists() else 0
+        if self.notes:
+            message = message + " [" + "; ".join(self.notes) + "]"
+        t_avg = (st["t"] - st["t_avg0"]) if st.get("t_avg0") is not None else None
+        res = RunResult(status=status, result_dir=str(self.dir), steps=int(st["steps"]),
+                        wall_s=float(st["wall_s"]), steps_per_s=st["steps"] / st["wall_s"] if st["wall_s"] else 0.0,
+                        t_steady=st.get("t_steady"), t_averaged=t_avg, message=message, scenario=self.sc.id,
+                        fidelity=self.fid.name, failure=failure, n_snapshots=n_snap, core=st.get("core", {}))
+        prov = {
+            "scenario": self.sc.id,
+            "scenario_file": self.sc.source,
+            "scenario_sha256": self.sc.digest(),
+            "effective_scenario": self.eff.to_dict(),
+            "effective_scenario_sha256": self.eff.digest(),
+            "effects": self.eff.effects(),
+            "fidelity": self.fid.to_dict(),
+            "contact": self.contact.to_dict(),
+            "code_version": code_version(),
+            "script_sha256": getattr(self, "script_sha", None),
+            "engine": self.engine.name,
+            "engine_version": st.get("engine_version") or "",
+            "engine_threads": getattr(self.engine, "threads", None),
+            "seeds": {"scenario": self.eff.seed},
+            "steps": st["steps"], "wall_s": st["wall_s"], "t_end": st["t"], "t_tilt": st.get("t_tilt"),
+            "t_steady": st.get("t_steady"), "t_averaged": t_avg,
+            "steady_state": st.get("verdict"),
+            "core": st.get("core"),
+            "segments": st["segments"], "resumes": st.get("resumes", 0),
+            "recovered_from_corrupt": st.get("recovered", []), "start_from": st.get("start_from"),
+            "status": status, "message": message, "failure": failure,
+            "host": platform.node(), "python": sys.version.split()[0],
+            "written": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
+        }
+        prov["base_mean_edge_gap_delaunay"] = self.base_gap()
+        prov["base_edge_gap_scenario"] = self.eff.edge_gap
+        _write_json(self.dir / "provenance.json", prov)
+        _write_json(self.dir / "status.json", res.to_dict())
+        return res

@@ -1,0 +1,123 @@
+"""Quick slab profiles of ν, u, T from snapshots, for the lifecycle's stopping rule.
+
+Units d = ρ_p = g = 1. These are coarse (slabs of width ``dz``, sphere–slab intersection volumes
+as weights) and serve only to decide when averaging may stop and to compare fidelity levels;
+the coarse-graining of the validation (eqs. 5–17) lives elsewhere.
+
+ν(z) = Σ_i V_i∩slab / (A dz) over all spheres; u(z) and T(z) = ⟨|v − u|²⟩/3 are weighted by the
+same volumes over the flowing spheres. The *core* is the middle half of the flow,
+z ∈ [z_b + (h − z_b)/4, z_b + 3(h − z_b)/4] with z_b = 1.5 and h = 2⟨z⟩ − 1 (height of a uniform
+layer above the base tops at z = 1 with the same centre of mass). u_b is u in the slab at z_b.
+"""
+
+from __future__ import annotations
+
+import warnings
+from pathlib import Path
+
+import numpy as np
+
+Z_B = 1.5
+
+
+def _cap_integral(s: np.ndarray, r: np.ndarray) -> np.ndarray:
+    """∫ π (r² − s²) ds from −r to s (s clipped to [−r, r])."""
+    s = np.clip(s, -r, r)
+    return np.pi * (r * r * (s + r) - (s**3 + r**3) / 3.0)
+
+
+def slab_profiles(snap: dict, dz: float = 1.0, zmax: float = 40.0) -> dict[str, np.ndarray]:
+    pos, vel, rad = snap["pos"], snap["vel"], snap["radius"]
+    fixed = snap["fixed"].astype(bool)
+    box = snap["box"]
+    area = float(box[0] * box[1])
+    edges = np.arange(0.0, zmax + dz, dz)
+    z = pos[:, 2][:, None]
+    r = rad[:, None]
+    w = _cap_integral(edges[None, 1:] - z, r) - _cap_integral(edges[None, :-1] - z, r)  # (N, nbins)
+    nu = w.sum(0) / (area * dz)
+    wf = w[~fixed]
+    vf = vel[~fixed]
+    m = wf.sum(0)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        u = (wf * vf[:, 0:1]).sum(0) / m
+        mean_v = (wf[:, :, None] * vf[:, None, :]).sum(0) / m[:, None]
+        dv2 = ((vf[:, None, :] - mean_v[None, :, :]) ** 2).sum(-1)
+        T = (wf * dv2).sum(0) / m / 3.0
+    zc = 0.5 * (edges[1:] + edges[:-1])
+    h = 2.0 * float(pos[~fixed, 2].mean()) - 1.0
+    return {"z": zc, "nu": nu, "u": u, "T": T, "h": h}
+
+
+def core_mask(z: np.ndarray, h: float) -> np.ndarray:
+    lo = Z_B + 0.25 * (h - Z_B)
+    hi = Z_B + 0.75 * (h - Z_B)
+    return (z >= lo) & (z <= hi)
+
+
+def load_snapshot(path: str | Path) -> dict:
+    with np.load(path, allow_pickle=False) as f:
+        return {k: f[k] for k in ("time", "box", "pos", "vel", "radius", "fixed")}
+
+
+def averaged(paths: list[Path], dz: float = 1.0, n_blocks: int = 8) -> dict:
+    """Time-averaged slab profiles with block standard errors, core values and u_b."""
+    from .steady import block_standard_error
+
+    profs = [slab_profiles(load_snapshot(p), dz) for p in paths]
+    out: dict = {"z": profs[0]["z"], "n_snapshots": len(profs)}
+    h = float(np.mean([p["h"] for p in profs]))
+    out["h"] = h
+    core = core_mask(out["z"], h)
+    out["core"] = core
+    worst = 0.0
+    for k in ("nu", "u", "T"):
+        x = np.array([p[k] for p in profs])
+        with warnings.catch_warnings():  # slabs above the flow hold no flowing sphere: NaN there
+            warnings.simplefilter("ignore", RuntimeWarning)
+            mean = np.nanmean(x, axis=0)
+        se = block_standard_error(np.nan_to_num(x), n_blocks)
+        out[k] = mean
+        out[f"{k}_se"] = se
+        if core.any():
+            rel = np.max(se[core] / np.maximum(np.abs(mean[core]), 1e-12))
+            out[f"{k}_core"] = float(np.mean(mean[core]))
+            out[f"{k}_core_relse"] = float(rel)
+            worst = max(worst, float(rel))
+        else:
+            out[f"{k}_core"] = float("nan")
+            out[f"{k}_core_relse"] = float("inf")
+            worst = float("inf")
+    ib = int(np.searchsorted(out["z"] + 0.5 * (out["z"][1] - out["z"][0]), Z_B))
+    out["u_b"] = float(out["u"][ib])
+    out["max_core_relse"] = worst
+    return out
+
+
+def base_edge_gap(snap: dict) -> float:
+    """Mean edge-to-edge gap (d) between neighbouring glued spheres, neighbours = Delaunay edges of
+    their centres in the base plane (periodic images included where the snapshot is periodic).
+    Compare with the scenario's ``edge_gap`` (the paper's 0.4 d for sin ψ = (d + l)/(2d))."""
+    from scipy.spatial import Delaunay
+
+    fixed = snap["fixed"].astype(bool)
+    xy = snap["pos"][fixed, :2]
+    n = len(xy)
+    if n < 3:
+        return float("nan")
+    box, per = snap["box"], snap.get("periodic", np.array([True, True, False]))
+    shifts = [(i * box[0] if per[0] else 0.0, j * box[1] if per[1] else 0.0)
+              for i in ((-1, 0, 1) if per[0] else (0,)) for j in ((-1, 0, 1) if per[1] else (0,))]
+    shifts.sort(key=lambda s: (s != (0.0, 0.0)))  # the central copy first: indices 0..n-1
+    pts = np.vstack([xy + np.array(s) for s in shifts])
+    tri = Delaunay(pts)
+    edges = set()
+    for simplex in tri.simplices:
+        for a, b in ((0, 1), (1, 2), (0, 2)):
+            i, j = sorted((simplex[a], simplex[b]))
+            if i < n:  # an edge starting in the central copy (each neighbour pair counted once per copy)
+                edges.add((i, j))
+    e = np.array(sorted(edges))
+    d = np.linalg.norm(pts[e[:, 0]] - pts[e[:, 1]], axis=1)
+    r = snap["radius"][fixed]
+    return float(np.mean(d - r[e[:, 0]] - r[e[:, 1] % n]))

@@ -1,0 +1,314 @@
+"""DEM scenarios: TOML files under ``validation/scenarios/``, loaded into a frozen `Scenario`.
+
+Units d = ρ_p = g = 1 (lengths in d, stiffness in m g/d with m = π/6 the particle mass).
+One file per case of the paper (Gollin, Berzi & Bowman 2017, Sec. 2.1 and 4): e_n, θ, μ, the
+basal tile l_x × l_y, the number of flowing and glued base spheres, and the optional flat
+frictional sidewalls. Loading is strict: an unknown key or a value out of range raises a
+ValueError naming the file, the field and the allowed range.
+
+The scenario's `Scenario.effects` list is the single switchboard for what a scene contains:
+the YADE script generator (``yade_scripts``) and the continuum model (`Scenario.model`) both
+read it, so DEM and EKT always see the same physics.
+
+>>> s = Scenario(id="demo", en=0.5, theta=26.0)
+>>> round(s.holdup, 3), s.effects()
+(9.163, ['bumpy_base', 'friction', 'stresses'])
+>>> Scenario(id="demo", en=0.5, theta=95.0)
+Traceback (most recent call last):
+...
+ValueError: scenario 'demo': theta (inclination, degrees) must satisfy 0 < theta < 90; got 95.0
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import math
+import re
+import tomllib
+from dataclasses import asdict, dataclass, field, replace
+from pathlib import Path
+from typing import Any
+
+#: Volume (= mass, ρ_p = 1) of one sphere of diameter d = 1.
+PARTICLE_VOLUME = math.pi / 6.0
+#: Spacing (d) of the loose initial lattice the flowing spheres are placed on before settling.
+INITIAL_SPACING = 1.1
+#: Largest basal area fraction of glued spheres that the overlap relaxation can place (random
+#: packings of discs jam near 0.82; the paper's base is at 0.707).
+MAX_BASE_AREA_FRACTION = 0.80
+
+SCENARIO_DIR = Path(__file__).resolve().parent.parent / "validation" / "scenarios"
+
+_ID_RE = re.compile(r"^[a-z0-9][a-z0-9._-]*$")
+
+# Allowed keys per TOML table; anything else is an error.
+_TOP_KEYS = {"id", "description", "en", "theta", "mu", "kn", "seed", "geometry", "sidewalls", "output"}
+_GEOMETRY_KEYS = {"lx", "ly", "lz", "n_flowing", "n_base", "edge_gap"}
+_SIDEWALL_KEYS = {"mu_wall", "mu_w_effective"}
+_OUTPUT_KEYS = {"stresses"}
+
+
+@dataclass(frozen=True)
+class Scenario:
+    """One DEM chute-flow case (units d = ρ_p = g = 1).
+
+    - ``en``: normal restitution of particle–particle collisions, 0 < e_n ≤ 1 (eq. 2).
+    - ``theta``: inclination in degrees, 0 < θ < 90.
+    - ``mu``: particle–particle Coulomb friction (0.45 in the paper); μ = 0 switches off
+      tangential springs and rotational dynamics.
+    - ``kn``: pair normal stiffness k_n in m g/d (paper: 2·10⁵, Sec. 2.1).
+    - ``lx``, ``ly``: basal tile (d); x down-slope (periodic), y spanwise (periodic, or the
+      channel width between the sidewalls). ``lz``: height of the simulation cell (d).
+    - ``n_flowing``, ``n_base``: numbers of flowing and of glued (fixed) base spheres.
+    - ``edge_gap``: the paper's mean edge gap l of the glued spheres (d), used for Richman's
+      bumpiness sin ψ = (d + l)/(2d) in the continuum model.
+    - ``sidewalls``: flat frictional walls at y = 0 and y = l_y with particle–wall friction
+      ``mu_wall`` (0.35) and the fitted effective friction ``mu_w_effective`` (0.15, eq. 51).
+    - ``stresses``: write contact forces to the snapshots (needed for stress profiles).
+    """
+
+    id: str
+    en: float
+    theta: float
+    mu: float = 0.45
+    kn: float = 2.0e5
+    lx: float = 20.0
+    ly: float = 10.0
+    lz: float = 60.0
+    n_flowing: int = 3500
+    n_base: int = 180
+    edge_gap: float = 0.4
+    sidewalls: bool = False
+    mu_wall: float = 0.35
+    mu_w_effective: float = 0.15
+    stresses: bool = True
+    seed: int = 1
+    description: str = ""
+    source: str = field(default="", compare=False, hash=False)
+
+    def __post_init__(self) -> None:
+        where = f"scenario {self.id!r}" + (f" ({self.source})" if self.source else "")
+
+        def bad(msg: str) -> ValueError:
+            return ValueError(f"{where}: {msg}")
+
+        if not isinstance(self.id, str) or not _ID_RE.match(self.id):
+            raise bad(f"id must match {_ID_RE.pattern} (lower-case letters, digits, '.', '-', '_'); got {self.id!r}")
+        _check_range(bad, "en (restitution)", self.en, 0.0, 1.0, lo_open=True)
+        _check_range(bad, "theta (inclination, degrees)", self.theta, 0.0, 90.0, lo_open=True, hi_open=True)
+        _check_range(bad, "mu (particle friction)", self.mu, 0.0, 10.0)
+        _check_range(bad, "kn (pair normal stiffness, m g/d)", self.kn, 1.0, 1.0e8)
+        _check_range(bad, "geometry.lx (d)", self.lx, 2.0, 1000.0)
+        _check_range(bad, "geometry.ly (d)", self.ly, 2.0, 1000.0)
+        _check_range(bad, "geometry.lz (d)", self.lz, 5.0, 10000.0)
+        _check_int(bad, "geometry.n_flowing", self.n_flowing, 1, 10**7)
+        _check_int(bad, "geometry.n_base", self.n_base, 0, 10**7)
+        _check_range(bad, "geometry.edge_gap (d)", self.edge_gap, 0.0, 0.732)
+        _check_range(bad, "sidewalls.mu_wall", self.mu_wall, 0.0, 10.0)
+        _check_range(bad, "sidewalls.mu_w_effective", self.mu_w_effective, 0.0, 2.0)
+        _check_int(bad, "seed", self.seed, 0, 2**31 - 1)
+        if not isinstance(self.sidewalls, bool) or not isinstance(self.stresses, bool):
+            raise bad("sidewalls and output.stresses must be true or false")
+        cap = self.flowing_capacity()
+        if self.n_flowing > cap:
+            raise bad(
+                f"geometry.n_flowing = {self.n_flowing} does not fit: at most {cap} spheres fit on the "
+                f"initial lattice (spacing {INITIAL_SPACING} d) of a {self.lx:g} x {self.ly:g} x {self.lz:g} d "
+                "cell; enlarge geometry.lz or reduce n_flowing"
+            )
+        frac = self.base_area_fraction
+        if frac > MAX_BASE_AREA_FRACTION:
+            nmax = int(MAX_BASE_AREA_FRACTION * self.lx * self.ly / (math.pi / 4.0))
+            raise bad(
+                f"geometry.n_base = {self.n_base} does not fit: basal area fraction {frac:.3f} > "
+                f"{MAX_BASE_AREA_FRACTION} (allowed 0 <= n_base <= {nmax} on {self.lx:g} x {self.ly:g} d)"
+            )
+
+    # ------------------------------------------------------------------ derived quantities
+    @property
+    def holdup(self) -> float:
+        """Mass hold-up per unit basal area M = N π/6 / (l_x l_y), in ρ_p d (Sec. 4.1)."""
+        return self.n_flowing * PARTICLE_VOLUME / (self.lx * self.ly)
+
+    @property
+    def base_area_fraction(self) -> float:
+        """Fraction of the basal area covered by the glued spheres' equatorial discs."""
+        return self.n_base * (math.pi / 4.0) / (self.lx * self.ly)
+
+    def flowing_capacity(self) -> int:
+        """How many flowing spheres fit on the loose initial lattice of the cell."""
+        nx = int(math.floor(self.lx / INITIAL_SPACING))
+        ny = int(math.floor((self.ly - (0.2 if self.sidewalls else 0.0)) / INITIAL_SPACING))
+        # Lattice layers from z = 2.6 (cell frame, floor bottom at 0) up to 1 d below the top of the
+        # cell, or below the wall tops at 0.45 lz with sidewalls (see yade_scripts.generate).
+        top = 0.45 * self.lz if self.sidewalls else self.lz
+        nz = int(math.floor((top - 1.0 - 2.6) / INITIAL_SPACING)) + 1
+        return max(nx, 0) * max(ny, 0) * max(nz, 0)
+
+    def effects(self) -> list[str]:
+        """The effects the scene calls for, beyond a periodic box of frictionless spheres.
+
+        ``bumpy_base`` (glued spheres), ``sidewalls`` (wall bodies and their material),
+        ``friction`` (tangential springs/dashpots and rotational dynamics, μ > 0),
+        ``stresses`` (contact-force output in snapshots).
+        """
+        out = []
+        if self.n_base > 0:
+            out.append("bumpy_base")
+        if self.sidewalls:
+            out.append("sidewalls")
+        if self.mu > 0.0:
+            out.append("friction")
+        if self.stresses:
+            out.append("stresses")
+        return out
+
+    def model(self, **changes: Any):
+        """The `continuum.model.EKTModel` of the same flow (en, θ, μ, M, sidewalls, l_y, z_b = 1.5).
+
+        ``changes`` are passed to the model (e.g. variants such as ``richman_P``).
+        """
+        from continuum.model import EKTModel
+
+        eff = self.effects()
+        kw: dict[str, Any] = dict(
+            en=self.en,
+            theta_deg=self.theta,
+            mu=self.mu if "friction" in eff else 0.0,
+            holdup=self.holdup,
+            z_b=1.5,
+            edge_gap=self.edge_gap,
+            sidewalls="sidewalls" in eff,
+            mu_w=self.mu_w_effective,
+            l_y=self.ly,
+        )
+        kw.update(changes)
+        return EKTModel(**kw)
+
+    def with_(self, **changes: Any) -> "Scenario":
+        """A copy with fields changed (validated again)."""
+        return replace(self, **changes)
+
+    def to_dict(self) -> dict[str, Any]:
+        d = asdict(self)
+        d.pop("source")
+        return d
+
+    def digest(self) -> str:
+        """sha256 of the canonical JSON of the physical content (id, description excluded)."""
+        d = self.to_dict()
+        d.pop("description")
+        return hashlib.sha256(json.dumps(d, sort_keys=True).encode()).hexdigest()
+
+    def summary(self) -> dict[str, Any]:
+        """The JSON row of ``harness scenarios --json``."""
+        return {
+            "id": self.id,
+            "en": self.en,
+            "theta": self.theta,
+            "mu": self.mu,
+            "sidewalls": self.sidewalls,
+            "lx": self.lx,
+            "ly": self.ly,
+            "n_flowing": self.n_flowing,
+            "n_base": self.n_base,
+            "holdup": round(self.holdup, 4),
+            "effects": self.effects(),
+            "description": self.description,
+            "file": self.source,
+        }
+
+
+# ---------------------------------------------------------------------- validation helpers
+def _check_range(bad, name, v, lo, hi, lo_open=False, hi_open=False) -> None:
+    if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
+        raise bad(f"{name} must be a finite number; got {v!r}")
+    ok_lo = v > lo if lo_open else v >= lo
+    ok_hi = v < hi if hi_open else v <= hi
+    if not (ok_lo and ok_hi):
+        sym = "theta" if name.startswith("theta") else name.split(" ")[0].split(".")[-1]
+        op_lo = "<" if lo_open else "<="
+        op_hi = "<" if hi_open else "<="
+        raise bad(f"{name} must satisfy {lo:g} {op_lo} {sym} {op_hi} {hi:g}; got {v!r}")
+
+
+def _check_int(bad, name, v, lo, hi) -> None:
+    if isinstance(v, bool) or not isinstance(v, int):
+        raise bad(f"{name} must be an integer; got {v!r}")
+    if not (lo <= v <= hi):
+        raise bad(f"{name} must satisfy {lo} <= {name.split('.')[-1]} <= {hi}; got {v!r}")
+
+
+def _reject_unknown(where: str, table: str, got: dict, allowed: set[str]) -> None:
+    unknown = sorted(set(got) - allowed)
+    if unknown:
+        key = f"{table}.{unknown[0]}" if table else unknown[0]
+        raise ValueError(
+            f"{where}: unknown key {key!r}; allowed keys"
+            f"{' in [' + table + ']' if table else ''}: {', '.join(sorted(allowed))}"
+        )
+
+
+# ---------------------------------------------------------------------- loading
+def from_dict(data: dict[str, Any], source: str = "") -> Scenario:
+    """Build a Scenario from the nested TOML dictionary, rejecting unknown keys."""
+    where = source or "scenario"
+    _reject_unknown(where, "", data, _TOP_KEYS)
+    for tbl in ("geometry", "sidewalls", "output"):
+        if tbl in data and not isinstance(data[tbl], dict):
+            raise ValueError(f"{where}: [{tbl}] must be a table")
+    geo = data.get("geometry", {})
+    _reject_unknown(where, "geometry", geo, _GEOMETRY_KEYS)
+    walls = data.get("sidewalls")
+    if walls is not None:
+        _reject_unknown(where, "sidewalls", walls, _SIDEWALL_KEYS)
+    out = data.get("output", {})
+    _reject_unknown(where, "output", out, _OUTPUT_KEYS)
+    for req in ("id", "en", "theta"):
+        if req not in data:
+            raise ValueError(f"{where}: missing required key {req!r}")
+    kw: dict[str, Any] = {k: data[k] for k in ("id", "description", "en", "theta", "mu", "kn", "seed") if k in data}
+    kw.update(geo)
+    if walls is not None:
+        kw["sidewalls"] = True
+        kw.update(walls)
+    kw.update(out)
+    return Scenario(source=source, **kw)
+
+
+def load(path: str | Path) -> Scenario:
+    """Load and validate one scenario TOML file; its ``id`` must equal the file name stem."""
+    path = Path(path)
+    try:
+        data = tomllib.loads(path.read_text())
+    except tomllib.TOMLDecodeError as exc:
+        raise ValueError(f"{path}: not valid TOML: {exc}") from None
+    sc = from_dict(data, source=str(path))
+    if sc.id != path.stem:
+        raise ValueError(f"{path}: id {sc.id!r} must equal the file name stem {path.stem!r}")
+    return sc
+
+
+def load_all(directory: str | Path | None = None) -> list[Scenario]:
+    """All scenarios of a directory (default `SCENARIO_DIR`), sorted by id."""
+    d = Path(directory) if directory else SCENARIO_DIR
+    if not d.is_dir():
+        raise FileNotFoundError(f"scenario directory not found: {d}")
+    return sorted((load(p) for p in d.glob("*.toml")), key=lambda s: s.id)
+
+
+def get(scenario_id: str, directory: str | Path | None = None) -> Scenario:
+    """The scenario with this id (a path to a .toml file is also accepted)."""
+    p = Path(scenario_id)
+    if p.suffix == ".toml" and p.exists():
+        return load(p)
+    d = Path(directory) if directory else SCENARIO_DIR
+    f = d / f"{scenario_id}.toml"
+    if not f.exists():
+        known = ", ".join(s.id for s in load_all(d)) if d.is_dir() else ""
+        raise ValueError(f"unknown scenario {scenario_id!r}; known: {known}")
+    return load(f)
+
+
+__all__ = ["Scenario", "load", "load_all", "get", "from_dict", "SCENARIO_DIR", "PARTICLE_VOLUME"]

@@ -1,0 +1,281 @@
+"""Real YADE, smoke level: collisions, a full run, kill-and-resume, corrupted checkpoints, walls, Dask.
+
+Budget: about 3 minutes on 2 cores (one smoke run ~40 s, one killed+resumed smoke run ~45 s, short
+custom-fidelity runs of a few seconds each). Everything here is skipped, with the reason, when
+``yade`` is not on PATH.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from harness import scenarios as sc_mod
+from harness.dem import calibration, fidelity, profiles, run_scenario
+from harness.dem.engine_yade import YadeEngine
+
+pytestmark = [
+    pytest.mark.yade,
+    pytest.mark.skipif(not YadeEngine().available(), reason="yade not on PATH (sudo apt-get install yade)"),
+]
+
+SMOKE = fidelity.get("smoke")
+#: A few (d/g)^1/2 per phase: enough to exercise every phase and checkpoint in seconds.
+TINY = SMOKE.with_(settle_t_max=2.0, segment_t=1.0, flow_t_min=1.0, flow_t_max=2.0, steady_window=2.0,
+                   avg_t_min=1.0, avg_t_max=1.0, log_dt=0.05)
+SNAPSHOT_KEYS = {"time", "box", "periodic", "pos", "vel", "omega", "radius", "mass", "fixed", "id1", "id2", "force",
+                 "contact_point", "shift", "gravity", "meta", "wall_id1", "wall_force", "wall_point"}
+
+
+@pytest.fixture(scope="module")
+def smoke_run(tmp_path_factory):
+    root = tmp_path_factory.mktemp("runs")
+    res = run_scenario("en0.5-th26", "smoke", root=str(root), progress=False)
+    return root, res
+
+
+# ---------------------------------------------------------------- contact law
+def test_collision_restitution_and_base_contact():
+    res = calibration.measure((0.5, 0.6, 0.7))
+    for c in res["cases"]:
+        if c["partner"] == "particle":
+            # the brief's tolerance; the residual (<= 0.6 %) is the dt = t_c/50 discretisation
+            assert abs(c["en_rel_error"]) < 0.01, c
+        else:
+            # fixed partner, same k_n and gamma_n: reduced mass m, so a larger e_n than the pair's
+            assert c["en"] > c["target_en"] + 0.05, c
+            assert abs(c["en_rel_error"]) < 0.02, c  # same discretisation, 1.5 x longer contact
+        # t_c is counted in whole steps of t_c/50: +-2 steps
+        assert abs(c["tc_rel_error"]) < 0.04, c
+
+
+# ---------------------------------------------------------------- a full smoke run
+def test_smoke_run_flows_and_returns_a_verdict(smoke_run):
+    root, res = smoke_run
+    assert res.status in ("ok", "not_steady"), res.message
+    d = Path(res.result_dir)
+    prov = json.loads((d / "provenance.json").read_text())
+    assert prov["steady_state"] is not None and prov["steady_state"]["test"].startswith("TOST")
+    assert isinstance(prov["steady_state"]["steady"], bool)
+    for k in ("scenario_sha256", "code_version", "engine_version", "seeds", "steps", "wall_s", "contact"):
+        assert prov[k] not in (None, ""), k
+    assert prov["engine_version"].startswith("20")
+    status = json.loads((d / "status.json").read_text())
+    assert status == res.to_dict()
+    for k in ("status", "result_dir", "steps", "wall_s", "steps_per_s", "t_steady", "t_averaged", "message"):
+        assert k in status
+    e = np.loadtxt(d / "energy.csv", delimiter=",", skiprows=1)
+    t, ke, u = e[:, 0], e[:, 1], e[:, 3]
+    tilt = prov["t_tilt"]
+    after = t > tilt + 5.0
+    # The flow flows: mean down-slope velocity clearly positive after tilting (settled bed: ~0).
+    assert np.all(u[after] > 0.1)
+    assert ke[-1] > 10 * ke[t <= tilt][-1]
+
+
+def test_smoke_snapshots_format_and_no_escape(smoke_run):
+    root, res = smoke_run
+    snaps = sorted(Path(res.result_dir, "snapshots").glob("snap_*.npz"))
+    assert len(snaps) >= 4 and res.n_snapshots == len(snaps)
+    with np.load(snaps[-1]) as z:
+        assert SNAPSHOT_KEYS <= set(z.files)
+        n = len(z["radius"])
+        sc = fidelity.get("smoke").apply(sc_mod.get("en0.5-th26"))
+        assert n == sc.n_flowing + sc.n_base and int(z["fixed"].sum()) == sc.n_base
+        pos, box = z["pos"], z["box"]
+        assert np.all(pos[:, :2] >= 0) and np.all(pos[:, 0] < box[0]) and np.all(pos[:, 1] < box[1])
+        assert np.all(pos[~z["fixed"], 2] > 0.5)  # nothing escaped through the base
+        assert list(z["periodic"]) == [True, True, False]
+        meta = json.loads(str(z["meta"]))
+        assert meta["scenario"] == "en0.5-th26" and meta["contact"]["kn"] > 0
+        # Contact geometry: id1's centre and id2's periodic image are one diameter apart minus overlap.
+        branch = pos[z["id2"]] + z["shift"] - pos[z["id1"]]
+        dist = np.linalg.norm(branch, axis=1)
+        loaded = np.linalg.norm(z["force"], axis=1) > 0
+        assert np.all((dist > 0.9) & (dist <= 1.01))  # YADE keeps a contact a little past touching...
+        assert np.all(dist[loaded] < 1.0)  # ...but only overlapping spheres carry force
+        # Repulsive contacts: the force on id1 points away from id2.
+        assert np.mean(np.einsum("ij,ij->i", z["force"], branch) <= 1e-12) > 0.99
+
+
+def test_base_carries_the_weight(smoke_run):
+    """Sign and magnitude check of the contact forces: the normal force of the fixed base on the
+    flowing layer balances its weight normal to the base, N m g cos(theta), averaged over the
+    snapshots (h is stationary; instantaneous base forces fluctuate by ~10 %, hence 15 %)."""
+    root, res = smoke_run
+    fz = []
+    for p in sorted(Path(res.result_dir, "snapshots").glob("snap_*.npz")):
+        with np.load(p) as z:
+            fixed = z["fixed"]
+            f, i1, i2 = z["force"], z["id1"], z["id2"]
+            on_flow = np.where((~fixed[i1]) & fixed[i2], f[:, 2], 0) - np.where(fixed[i1] & (~fixed[i2]), f[:, 2], 0)
+            wall = z["wall_force"][~fixed[z["wall_id1"]], 2].sum()
+            fz.append(on_flow.sum() + wall)
+            n_flow = int((~fixed).sum())
+            g_n = -z["gravity"][2]
+    weight = n_flow * math.pi / 6 * g_n
+    assert np.mean(fz) == pytest.approx(weight, rel=0.15)
+
+
+def test_cli_json_of_a_finished_run(smoke_run):
+    root, res = smoke_run
+    proc = subprocess.run([sys.executable, "-m", "harness.cli", "run", "en0.5-th26", "--fidelity", "smoke", "--root",
+                           str(root), "--json", "--quiet"], capture_output=True, text=True, timeout=120)
+    out = json.loads(proc.stdout)
+    assert out["status"] == res.status and out["steps"] == res.steps  # resumed = already done, not rerun
+
+
+# ---------------------------------------------------------------- kill and resume
+def test_kill_and_resume_matches_uninterrupted(smoke_run, tmp_path):
+    root, ref = smoke_run
+    # kill in the middle of the flow phase (the segment after the second checkpoint is running)
+    _start_and_kill(tmp_path, "'smoke'", lambda s: s["phase"] == "flow" and s["segment"] >= 2)
+    res = run_scenario("en0.5-th26", "smoke", root=str(tmp_path), progress=False)
+    assert res.status == ref.status
+    prov = json.loads(Path(res.result_dir, "provenance.json").read_text())
+    assert prov["resumes"] >= 1
+    same = Path(ref.result_dir, "energy.csv").read_bytes() == Path(res.result_dir, "energy.csv").read_bytes()
+    print(f"kill-and-resume: energy.csv bitwise identical to the uninterrupted run: {same}")
+    # Same end state within the statistical tolerance: core nu, u, T of the averaging window within
+    # 3 block standard errors (plus 1 % for nu); segments restart from identical checkpoints, so a
+    # deterministic -j1 run is expected to agree far better than this.
+    for k in ("nu", "u", "T"):
+        a, b = ref.core[f"{k}_core"], res.core[f"{k}_core"]
+        se = max(ref.core[f"{k}_core_relse"], res.core[f"{k}_core_relse"]) * abs(a)
+        assert abs(a - b) <= 3 * se + 0.01 * abs(a), (k, a, b, se)
+
+
+# ---------------------------------------------------------------- corrupted checkpoints
+TINY_CODE = ("from harness.dem import fidelity; TINY = fidelity.get('smoke').with_(settle_t_max=2.0, segment_t=1.0, "
+             "flow_t_min=1.0, flow_t_max=2.0, steady_window=2.0, avg_t_min=1.0, avg_t_max=1.0, log_dt=0.05)")
+
+
+def _start_and_kill(root, fid_expr, until, timeout=300):
+    """Run en0.5-th26 in a child process and SIGKILL it (and its YADE) once ``until(state)`` holds."""
+    code = (f"{TINY_CODE}; from harness.dem import run_scenario; "
+            f"run_scenario('en0.5-th26', {fid_expr}, root={str(root)!r}, progress=False)")
+    proc = subprocess.Popen([sys.executable, "-c", code], start_new_session=True)
+    state = Path(root) / "yade" / "en0.5-th26" / "smoke" / "state.json"
+    t0 = time.time()
+    st = None
+    try:
+        while time.time() - t0 < timeout and proc.poll() is None:
+            try:
+                st = json.loads(state.read_text())
+                if until(st):
+                    break
+            except (OSError, json.JSONDecodeError, KeyError):
+                pass
+            time.sleep(0.2)
+    finally:
+        if proc.poll() is None:
+            os.killpg(proc.pid, signal.SIGKILL)
+        proc.wait()
+    if st is None or st["phase"] == "done":
+        pytest.skip("the run finished before it could be interrupted")
+    return state.parent, json.loads(state.read_text())
+
+
+def test_corrupted_checkpoint_falls_back(tmp_path):
+    d, st = _start_and_kill(tmp_path, "TINY", lambda s: len(s["history"]) >= 1 and s["checkpoint"])
+    bad = d / st["checkpoint"]
+    bad.write_bytes(b"garbage" + bad.read_bytes()[100:200])
+    res = run_scenario("en0.5-th26", TINY, root=str(tmp_path), progress=False)
+    assert res.status in ("ok", "not_steady"), res.message
+    assert "sha256" in res.message
+    prov = json.loads((d / "provenance.json").read_text())
+    assert st["checkpoint"] in prov["recovered_from_corrupt"]
+
+
+def test_all_checkpoints_corrupted_restarts_cleanly(tmp_path):
+    d, st = _start_and_kill(tmp_path, "TINY", lambda s: bool(s["checkpoint"]))
+    for p in (d / "checkpoints").iterdir():
+        p.write_bytes(b"not a checkpoint")
+    res = run_scenario("en0.5-th26", TINY, root=str(tmp_path), progress=False)
+    assert res.status in ("ok", "not_steady"), res.message
+    assert "restarted cleanly" in res.message
+    e = np.loadtxt(d / "energy.csv", delimiter=",", skiprows=1)
+    assert np.all(np.diff(e[:, 0]) > 0) and e[0, 0] < 0.2  # one clean history from t = 0
+
+
+# ---------------------------------------------------------------- sidewalls and failures
+def test_sidewalls_hold_the_flow(tmp_path):
+    sc = sc_mod.Scenario(id="test-walls", en=0.6, theta=26.0, lx=5.0, ly=6.0, n_flowing=420, n_base=27,
+                         sidewalls=True)
+    res = run_scenario(sc, TINY.with_(flow_t_max=3.0, steady_window=3.0, flow_t_min=3.0), root=str(tmp_path),
+                       progress=False)
+    assert res.status in ("ok", "not_steady"), res.message
+    snap = sorted(Path(res.result_dir, "snapshots").glob("snap_*.npz"))[-1]
+    with np.load(snap) as z:
+        y = z["pos"][:, 1]
+        assert np.all((y > 0) & (y < 6.0)) and list(z["periodic"]) == [True, False, False]
+        # Wall contacts push inward: +y near y = 0, -y near y = l_y.
+        wy, wz, fy = z["wall_point"][:, 1], z["wall_point"][:, 2], z["wall_force"][:, 1]
+        # side-wall contacts: contact point on a wall face (floor contacts have z = 0)
+        side = (np.minimum(wy, 6.0 - wy) < 0.01) & (wz > 0.01) & (np.abs(fy) > 1e-9)
+        assert side.sum() > 0
+        assert np.all(np.sign(fy[side]) == np.where(wy[side] < 3.0, 1, -1))
+
+
+def test_escape_is_a_classified_failure(tmp_path):
+    """Particles leaving the domain end the scenario as a classified 'escape' failure with its log
+    kept (not an exception): absurdly soft contacts (k_n = 10 m g/d, static overlap ~1 d under the
+    pile's weight) on a base-less floor let spheres sink through it."""
+    sc = sc_mod.Scenario(id="test-soft", en=0.5, theta=26.0, lx=5.0, ly=5.0, n_flowing=300, n_base=0, kn=10.0)
+    res = run_scenario(sc, TINY.with_(kn=None), root=str(tmp_path), progress=False)
+    assert res.status == "failed" and res.failure == "escape", res.message
+    assert "left the domain" in res.message
+    assert Path(res.result_dir, "run.log").stat().st_size > 0
+    assert json.loads(Path(res.result_dir, "status.json").read_text())["status"] == "failed"
+
+
+def test_profiles_from_snapshots(smoke_run):
+    root, res = smoke_run
+    a = profiles.averaged(sorted(Path(res.result_dir, "snapshots").glob("snap_*.npz")))
+    # Dense core of a chute flow (paper Fig. 4: 0.5 < nu < 0.64 in the core)
+    assert 0.45 < a["nu_core"] < 0.66
+    assert a["u_core"] > a["u_b"] > 0
+
+
+# ---------------------------------------------------------------- Dask executor
+def test_dask_executor_runs_the_same_tasks(tmp_path):
+    distributed = pytest.importorskip("distributed", reason="Dask not installed: pip install 'ekt-harness[dask]'")
+    from harness.dem.executor import RunTask, map_scenarios
+
+    tasks = [RunTask("en0.5-th26", TINY, root=str(tmp_path)), RunTask("no-such-scenario", "smoke", root=str(tmp_path))]
+    with distributed.LocalCluster(n_workers=1, threads_per_worker=2, processes=False, dashboard_address=None) as cl:
+        res = map_scenarios(tasks, scheduler=cl.scheduler_address)
+    assert res[0].status in ("ok", "not_steady") and res[0].scenario == "en0.5-th26"
+    assert res[1].status == "invalid_input"
+
+
+# ---------------------------------------------------------------- continuation
+def test_new_angle_and_stiffer_level_start_from_an_end_state(tmp_path):
+    """A neighbouring angle starts from a finished run's end state (as the paper raised theta), and
+    a stiffer level with the same particles continues from it (contacts rebuilt, k_n changed)."""
+    a = run_scenario("en0.5-th26", TINY, root=str(tmp_path), progress=False)
+    assert a.status in ("ok", "not_steady"), a.message
+    b = run_scenario("en0.5-th28", TINY, root=str(tmp_path), progress=False, start_from=("en0.5-th26", "smoke"))
+    assert b.status in ("ok", "not_steady"), b.message
+    pb = json.loads(Path(b.result_dir, "provenance.json").read_text())
+    pa = json.loads(Path(a.result_dir, "provenance.json").read_text())
+    assert pb["start_from"]["scenario"] == "en0.5-th26"
+    assert pb["t_tilt"] == pytest.approx(pa["t_end"])  # no new settling: it starts where a ended
+    assert pb["segments"][0]["phase"] == "flow"
+    stiff = TINY.with_(name="tiny-stiff", kn=2.0e4)
+    c = run_scenario("en0.5-th26", stiff, root=str(tmp_path), progress=False, start_from=("en0.5-th26", "smoke"))
+    assert c.status in ("ok", "not_steady"), c.message
+    with np.load(sorted(Path(c.result_dir, "snapshots").glob("snap_*.npz"))[-1]) as z:
+        assert json.loads(str(z["meta"]))["contact"]["kn"] == pytest.approx(2.0e4 * math.pi / 6)
+    bad = run_scenario("en0.5-th26-walls10x22", TINY, root=str(tmp_path), progress=False,
+                       start_from=("en0.5-th26", "smoke"))
+    assert bad.status == "invalid_input" and "incompatible" in bad.message

@@ -1,0 +1,189 @@
+"""Generated YADE scripts (per effect: what is in, what is not), contact mapping, steady-state
+detector and executor — all without running YADE."""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import shutil
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+from scipy.integrate import solve_ivp
+
+from harness import scenarios as sc_mod
+from harness.dem import contact, fidelity, steady
+from harness.dem.executor import LocalExecutor, RunTask, map_scenarios
+from yade_scripts.generate import generate, parameters
+
+BASE = sc_mod.Scenario(id="t", en=0.6, theta=26.0, lx=5.0, ly=5.0, n_flowing=400, n_base=20)
+
+
+def script(sc):
+    c = contact.ContactParameters.from_restitution(sc.en, sc.kn, sc.mu if sc.mu > 0 else 0.0, sc.mu_wall)
+    return generate(sc, "smoke", c)
+
+
+# ---------------------------------------------------------------- effects
+def test_sidewalls_only_with_sidewalls():
+    off = script(BASE)
+    on = script(BASE.with_(sidewalls=True, ly=6.0))
+    for s in (off, on):
+        assert "NewtonIntegrator(damping=0.0" in s  # YADE's default damping is 0.2
+    assert "MU_WALL" in on and 'material(MU_WALL, "wall")' in on and "over a sidewall" in on
+    assert on.count("utils.box(") == 2  # floor + one box call in the wall loop
+    assert "MU_WALL" not in off and "wall\")" not in off and "over a sidewall" not in off
+    assert off.count("utils.box(") == 1  # the floor only
+
+
+def test_friction_switches_tangential_terms_and_rotation():
+    fr = script(BASE)
+    nofr = script(BASE.with_(mu=0.0))
+    assert "KT = " in fr and "GT = " in fr and "ks=2 * KT, cs=2 * GT" in fr and "blockedDOFs" not in fr
+    assert "ph.cs * vt" in fr  # tangential dashpot added to the snapshot forces
+    assert "KT = " not in nofr and "GT = " not in nofr and "ks=0.0, cs=0.0, frictionAngle=0.0" in nofr
+    assert 'blockedDOFs = "XYZ"' in nofr and "ph.cs" not in nofr
+
+
+def test_contact_output_only_with_stresses():
+    on = script(BASE)
+    off = script(BASE.with_(stresses=False))
+    assert "def contacts()" in on and "arrays.update(contacts())" in on
+    assert "def contacts()" not in off and "contacts()" not in off and "O.interactions:" not in off.split("def main")[0]
+
+
+def test_parameters_written_at_top_and_values():
+    sc = fidelity.get("smoke").apply(sc_mod.get("en0.5-th26"))
+    c = contact.ContactParameters.from_restitution(sc.en, sc.kn, sc.mu, sc.mu_wall)
+    text = generate(sc, "smoke", c)
+    head = text.split("import json")[0]
+    for k in ("EN = 0.5", "THETA_DEG = 26.0", "MU = 0.45", "N_FLOWING = 438", "N_BASE = 22", f"KN = {c.kn!r}"):
+        assert k in head, k
+    p = parameters(sc, "smoke", c)
+    assert p["KT"] == pytest.approx(2 / 7 * p["KN"]) and p["GT"] == pytest.approx(2 / 7 * p["GN"])
+    assert p["KN"] == pytest.approx(1e4 * math.pi / 6)  # smoke k_n = 1e4 m g/d, m = pi/6
+    # Materials carry twice the pair value (ViscEl takes a1 a2/(a1 + a2)).
+    assert "kn=2 * KN, cn=2 * GN" in text
+
+
+@pytest.mark.skipif(not os.path.exists("/usr/bin/python3"), reason="system python not found")
+@pytest.mark.parametrize("variant", [{}, {"sidewalls": True, "ly": 6.0}, {"mu": 0.0}, {"stresses": False}])
+def test_generated_script_compiles_on_system_python(tmp_path, variant):
+    p = tmp_path / "s.py"
+    p.write_text(script(BASE.with_(**variant)))
+    subprocess.run(["/usr/bin/python3", "-m", "py_compile", str(p)], check=True)
+
+
+# ---------------------------------------------------------------- contact parameters
+def _clipped_collision(k, g, m, v0=1.0):
+    """Integrate m x'' = -(k x + g x')^+ (no tension): restitution and duration, independently of
+    the closed form. Tolerances: rtol 1e-10 integration, event location to 1e-12."""
+
+    def rhs(t, y):
+        f = k * y[0] + g * y[1]
+        return [y[1], -max(f, 0.0) / m]
+
+    def end(t, y):  # force returns to zero with the spheres separating
+        return k * y[0] + g * y[1] if t > 1e-9 else 1.0
+
+    end.terminal, end.direction = True, -1
+    sol = solve_ivp(rhs, (0, 10 * math.pi / math.sqrt(k / m)), [0.0, v0], events=end, rtol=1e-11, atol=1e-13,
+                    max_step=math.sqrt(m / k) / 50)
+    return -sol.y_events[0][0][1] / v0, sol.t_events[0][0]
+
+
+@pytest.mark.parametrize("en", [0.5, 0.6, 0.7, 0.9])
+@pytest.mark.parametrize("m_eff", [math.pi / 12, math.pi / 6])
+def test_clipped_inversion_against_direct_integration(en, m_eff):
+    k = 2e5 * math.pi / 6
+    g = contact.gamma_for_restitution(en, k, math.pi / 12)
+    e_num, tc_num = _clipped_collision(k, g, m_eff)
+    assert contact.restitution(k, g, m_eff) == pytest.approx(e_num, rel=1e-6)
+    assert contact.contact_time(k, g, m_eff) == pytest.approx(tc_num, rel=1e-6)
+    if m_eff == math.pi / 12:
+        assert e_num == pytest.approx(en, rel=1e-6)
+
+
+def test_clipping_needs_more_damping_than_eq2():
+    for en in (0.5, 0.6, 0.7):
+        p = contact.ContactParameters.from_restitution(en, 2e5, 0.45)
+        # clipping shortens the contact, so more damping is needed for the same e_n
+        assert 1.0 < p.textbook_factor < 1.25
+        pr = p.predicted()
+        assert pr["en_pb"] > en and pr["tc_pb"] > pr["tc_pp"]  # base: reduced mass m, not m/2
+
+
+# ---------------------------------------------------------------- steady-state detector
+def _ar1(n, phi, sigma, rng):
+    x = np.zeros(n)
+    for i in range(1, n):
+        x[i] = phi * x[i - 1] + rng.normal(0, sigma)
+    return x
+
+
+def test_detector_accepts_stationary_correlated_noise():
+    rng = np.random.default_rng(3)
+    t = np.arange(0, 100, 0.1)
+    ok = sum(steady.steady_verdict(t, {"KE": 100 + _ar1(len(t), 0.9, 0.5, rng)}, 60.0, 0.03).steady
+             for _ in range(20))
+    # TOST at alpha = 0.05 with noise small against the 3 % band: nearly always accepted.
+    assert ok >= 18
+
+
+def test_detector_rejects_a_drift_and_a_short_window():
+    rng = np.random.default_rng(4)
+    t = np.arange(0, 100, 0.1)
+    ke = 100 + 0.1 * t + _ar1(len(t), 0.9, 0.5, rng)  # 6 % rise over a 60 window: outside a 3 % band
+    v = steady.steady_verdict(t, {"KE": ke, "h": 17 + 0 * t}, 60.0, 0.03)
+    assert not v.steady and "KE" in v.reason and v.series["h"]["stationary"]
+    short = steady.steady_verdict(t[:100], {"KE": ke[:100]}, 60.0, 0.03)
+    assert not short.steady and "window" in short.reason
+
+
+def test_block_standard_error_of_white_noise():
+    rng = np.random.default_rng(5)
+    x = rng.normal(0, 1, (4000, 3))
+    se = steady.block_standard_error(x, 8)
+    # true SE 1/sqrt(4000) = 0.0158; with 8 blocks the estimate scatters by ~1/sqrt(2*7) = 27 %
+    assert np.all((se > 0.0158 * 0.3) & (se < 0.0158 * 2.0))
+
+
+# ---------------------------------------------------------------- executor and CLI without YADE
+def test_local_executor_keeps_order_and_runs_in_parallel():
+    import threading
+    import time
+
+    seen = set()
+
+    def fn(task):
+        seen.add(threading.get_ident())
+        time.sleep(0.2)
+        return task.scenario
+
+    tasks = [RunTask(f"s{i}") for i in range(4)]
+    assert map_scenarios(tasks, jobs=2, fn=fn) == ["s0", "s1", "s2", "s3"]
+    assert len(seen) == 2
+    with pytest.raises(ValueError):
+        LocalExecutor(0)
+
+
+def test_invalid_scenario_is_classified_not_raised(tmp_path):
+    from harness.dem import run_scenario
+
+    r = run_scenario("no-such-scenario", "smoke", root=str(tmp_path), progress=False)
+    assert r.status == "invalid_input" and "unknown scenario" in r.message
+    r2 = run_scenario("en0.5-th26", "no-such-level", root=str(tmp_path), progress=False)
+    assert r2.status == "invalid_input" and "fidelity must be one of" in r2.message
+
+
+def test_cli_says_what_to_do_without_yade(tmp_path):
+    env = dict(os.environ, PATH=str(tmp_path), EKT_YADE="yade-not-installed")
+    proc = subprocess.run([sys.executable, "-m", "harness.cli", "run", "en0.5-th26", "--json", "--root",
+                           str(tmp_path)], capture_output=True, text=True, env=env)
+    assert proc.returncode == 3
+    assert "apt-get install yade" in proc.stderr
+    assert json.loads(proc.stdout)["status"] == "failed"
+    assert shutil.which("yade-not-installed", path=str(tmp_path)) is None

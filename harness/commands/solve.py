@@ -27,6 +27,10 @@ def register(sub) -> None:
                    help="algebraic route: nu from eq. 45 (dense) or the full s/p relation")
     p.add_argument("--tol", type=float, default=None, help="bvp/fipy: solver tolerance (route default if unset)")
     p.add_argument("--cells", type=int, default=None, help="fipy: number of cells")
+    p.add_argument("--time-limit", type=float, default=None,
+                   help="bvp/fipy: wall-clock limit of the solve, s (route defaults: bvp 60, fipy 120)")
+    p.add_argument("--top-pressure", choices=("nuT", "dilute"), default=None,
+                   help="fipy: top closure of eq. 36 (nuT: nu_t T_t = 0.039 as printed; dilute: p_t = 0.039)")
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.add_argument("--out", default=None, help="directory for profile.csv (z, nu, s, u, Q, T, p) and result.json")
     p.set_defaults(func=run)
@@ -38,8 +42,14 @@ def _options(args: argparse.Namespace) -> dict:
     opts = {}
     if args.tol is not None:
         opts["tol"] = args.tol
+    if args.time_limit is not None:
+        if not args.time_limit > 0:
+            raise ValueError(f"--time-limit must be > 0 seconds; got {args.time_limit}")
+        opts["time_limit_s"] = args.time_limit
     if args.route == "fipy" and args.cells is not None:
         opts["cells"] = args.cells
+    if args.route == "fipy" and args.top_pressure is not None:
+        opts["top_pressure"] = args.top_pressure
     return opts
 
 

@@ -87,7 +87,15 @@ def build(results: dict[str, Any], out_dir: Path) -> Path:
         if prof is None:
             notes["DEM"] = str(dem.get("status"))
         png = fig_dir / f"profiles_{sid}.png"
-        figures.plot_profiles(png, f"{sid}: " + ", ".join(e["scenario"].get("effects", [])), dem_data, route_profiles, notes=notes)
+        engines = list((e.get("dem_engines") or {}).keys())
+        others = {}
+        for eng in engines[1:]:
+            op = e["dem_engines"][eng].get("profile")
+            if op is not None:
+                others[f"DEM ({eng})"] = {k: np.asarray(op[k]) for k in op.columns}
+        label = f"DEM ({engines[0]})" if engines else "DEM"
+        figures.plot_profiles(png, f"{sid}: " + ", ".join(e["scenario"].get("effects", [])), dem_data, route_profiles,
+                              notes=notes, dem_label=label, dem_others=others)
         body.append(report.figure_html(png, f"{sid}: ν, T, u against z.", out_dir))
     sections.append(("Profiles (paper Figs. 6, 7, 10)", "".join(body)))
 
@@ -97,6 +105,19 @@ def build(results: dict[str, Any], out_dir: Path) -> Path:
     sections.append(("Error norms against DEM", "<p>RMS of model − DEM per region (base: z < 4.5 d; top: the 3 d below the DEM "
                      "free surface; core: between). All regions are in errors.csv.</p>" +
                      report.table_html(core, ["scenario", "route", "field", "rms", "rel_rms", "mean (model−DEM)", "coverage"])))
+
+    eng_rows, eng_cost = [], []
+    for sid, e in results["scenarios"].items():
+        ea = e.get("engine_agreement") or {}
+        eng_rows += [{"scenario": sid, **r} for r in ea.get("rows", [])]
+        eng_cost += [{"scenario": sid, **r} for r in ea.get("cost", [])]
+    if eng_rows or results.get("engine") == "both":
+        report.write_table(out_dir, "engine_agreement", eng_rows)
+        report.write_table(out_dir, "engine_cost", eng_cost)
+        cols = list(eng_rows[0].keys()) if eng_rows else ["scenario"]
+        sections.append(("DEM engines: YADE vs LAMMPS", "<p>Difference of the two engines' profiles in units of the "
+                         "combined block-averaging standard error (agree: |z| ≤ 3).</p>" + report.table_html(eng_rows, cols)
+                         + "<h3>Cost of the paired runs</h3>" + report.table_html(eng_cost, list(eng_cost[0].keys()) if eng_cost else ["scenario"])))
 
     agree = [{"scenario": s, **e["bvp_vs_fipy"]} for s, e in results["scenarios"].items() if e.get("bvp_vs_fipy")]
     report.write_table(out_dir, "bvp_vs_fipy", agree)

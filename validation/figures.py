@@ -47,21 +47,30 @@ def _save(fig, path: Path, data: pd.DataFrame) -> list[Path]:
 
 def plot_profiles(
     path: Path, title: str, dem: Mapping[str, Any] | None, routes: Mapping[str, Mapping[str, Any] | None],
-    z_b: float = 1.5, notes: Mapping[str, str] | None = None,
+    z_b: float = 1.5, notes: Mapping[str, str] | None = None, dem_label: str = "DEM",
+    dem_others: Mapping[str, Mapping[str, Any]] | None = None,
 ) -> list[Path]:
-    """ν(z), T(z), u(z): DEM symbols (±1 s.e.), continuum routes as lines (paper Figs. 6, 7, 10)."""
+    """ν(z), T(z), u(z): DEM symbols (±1 s.e.), continuum routes as lines (paper Figs. 6, 7, 10).
+
+    ``dem_others``: further DEM series (e.g. a second engine), drawn with other symbols.
+    """
     fig, axes = plt.subplots(1, 3, figsize=(8.4, 3.4), sharey=True)
     rows = []
+    series = [(dem_label, dem, DEM_STYLE)] + [
+        (lab, d, {**DEM_STYLE, "fmt": "s^Dv"[k % 4], "color": f"C{5 + k}", "ecolor": f"C{5 + k}"})
+        for k, (lab, d) in enumerate((dem_others or {}).items())]
     for ax, (key, dem_key, label) in zip(axes, FIELDS):
-        if dem is not None and dem_key in dem:
-            z = np.asarray(dem["z"], float)
-            y = np.asarray(dem[dem_key], float)
-            se = np.asarray(dem.get(f"{dem_key}_se", np.zeros_like(y)), float)
-            keep = np.isfinite(y) & (np.asarray(dem["nu"], float) > 0.02)
+        for lab, d, style in series:
+            if d is None or dem_key not in d:
+                continue
+            z = np.asarray(d["z"], float)
+            y = np.asarray(d[dem_key], float)
+            se = np.asarray(d.get(f"{dem_key}_se", np.zeros_like(y)), float)
+            keep = np.isfinite(y) & (np.asarray(d["nu"], float) > 0.02)
             step = max(1, int(keep.sum() // 60))  # ~60 symbols per panel, like the paper
             idx = np.nonzero(keep)[0][::step]
-            ax.errorbar(y[idx], z[idx], xerr=np.nan_to_num(se[idx]), label="DEM", **DEM_STYLE)
-            rows += [dict(source="DEM", field=key, z=zz, value=v, se=s) for zz, v, s in zip(z[keep], y[keep], se[keep])]
+            ax.errorbar(y[idx], z[idx], xerr=np.nan_to_num(se[idx]), label=lab, **style)
+            rows += [dict(source=lab, field=key, z=zz, value=v, se=s) for zz, v, s in zip(z[keep], y[keep], se[keep])]
         for name, prof in routes.items():
             if prof is None or "z" not in prof or len(prof["z"]) == 0:
                 continue

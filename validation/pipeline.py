@@ -58,6 +58,14 @@ class ValidateConfig:
     existence_en: tuple[float, ...] = (0.5, 0.6, 0.7)
     log: Callable[[str], None] = lambda msg: print(msg, file=sys.stderr, flush=True)
 
+    @property
+    def engines(self) -> tuple[str, ...]:
+        """DEM engines of this sweep: ``engine``, or YADE and LAMMPS for "both" (YADE first: the default)."""
+        return ("yade", "lammps") if self.engine == "both" else (self.engine,)
+
+    def for_engine(self, engine: str) -> "ValidateConfig":
+        return ValidateConfig(**{**self.__dict__, "engine": engine})
+
 
 # ---------------------------------------------------------------- helpers
 def _profile_csv(profile: dict[str, np.ndarray]) -> str:
@@ -313,7 +321,7 @@ def run_dem_all(scenarios: list, cfg: ValidateConfig) -> dict[str, dict[str, Any
         for sc in todo:
             runs[sc.id] = {"status": "failed", "message": f"DEM route unavailable: {exc}"}
         return runs
-    tasks = [executor.RunTask(sc, cfg.fidelity, root=str(cfg.dem_root)) for sc in todo]
+    tasks = [executor.RunTask(sc, cfg.fidelity, root=str(cfg.dem_root), engine=cfg.engine) for sc in todo]
     try:
         results = executor.map_scenarios(tasks, jobs=cfg.jobs, scheduler=cfg.scheduler)
     except Exception as exc:  # the executor itself failing is one classified failure per task
@@ -408,6 +416,18 @@ def load_scenarios(ids: list[str] | None, include_tests: bool = False) -> list:
     return [s for s in all_sc if include_tests or not getattr(s, "test_only", False)]
 
 
+def engine_agreement(dems: dict[str, dict[str, Any]]) -> dict[str, Any]:
+    """Core ν, u, T, u_b, Q_b of two engines' profiles, difference in units of the combined s.e."""
+    from harness.dem_lammps import agreement
+
+    frames = {e: d["profile"] for e, d in dems.items() if d.get("profile") is not None}
+    if len(frames) != 2:
+        return {"status": "not_run", "message": "both engines need a DEM profile", "rows": []}
+    heights = {e: compare.free_surface(f["z"].to_numpy(), f["nu"].to_numpy()) for e, f in frames.items()}
+    cost = agreement.cost_table({e: d for e, d in dems.items()})
+    return {"status": "ok", "rows": agreement.agreement_table(frames, heights), "cost": cost}
+
+
 def wall_fit(sc, dem: dict[str, Any]) -> dict[str, Any] | None:
     """μ_w from the spanwise-averaged core s/p of a sidewall run (eq. 51), with its s.e."""
     p = dem.get("profile")
@@ -441,12 +461,18 @@ def run_validate(ids: list[str] | None, cfg: ValidateConfig, cache_only: bool = 
     cache = Cache(cfg.cache_root)
     results: dict[str, Any] = {"fidelity": cfg.fidelity, "engine": cfg.engine, "scenarios": {}, "routes": list(cfg.routes)}
 
-    runs = {} if (cache_only or not cfg.dem) else run_dem_all(selected, cfg)
+    runs = {e: ({} if (cache_only or not cfg.dem) else run_dem_all(selected, cfg.for_engine(e))) for e in cfg.engines}
     for n, sc in enumerate(everything, 1):
         compute = (not cache_only) and sc.id in sel_ids
         cfg.log(f"[{n}/{len(everything)}] {sc.id}" + ("" if compute else " (from cache)"))
         entry: dict[str, Any] = {"scenario": _scenario_dict(sc)}
-        entry["dem"] = _guard("dem", sc.id, lambda: dem_stage(cache, sc, cfg, runs.get(sc.id), cache_only=not compute), cfg.log)
+        entry["dem_engines"] = {
+            e: _guard(f"dem_{e}", sc.id, lambda: dem_stage(cache, sc, cfg.for_engine(e), runs[e].get(sc.id),
+                                                            cache_only=not compute), cfg.log)
+            for e in cfg.engines}
+        entry["dem"] = entry["dem_engines"][cfg.engines[0]]
+        if len(cfg.engines) == 2:
+            entry["engine_agreement"] = _guard("engine_agreement", sc.id, lambda: engine_agreement(entry["dem_engines"]), cfg.log)
         model = sc.model()
         if sc.sidewalls:
             fit = wall_fit(sc, entry["dem"]) if entry["dem"].get("profile") is not None else None

@@ -8,18 +8,17 @@ import sys
 
 from harness import scenarios as sc_mod
 from harness.dem import fidelity as fid_mod
-from harness.dem.engine_yade import INSTALL_HINT, YadeEngine
-from harness.dem.executor import RunTask, map_scenarios
+from harness.dem.executor import ENGINES, RunTask, make_engine, map_scenarios
 
 
 def register(sub) -> None:
     p = sub.add_parser(
         "run",
-        help="run DEM scenarios with YADE: settle, tilt, steady state, averaging",
-        description="Run scenarios with YADE (units d = rho_p = g = 1; times in (d/g)^1/2). Each run settles, "
+        help="run DEM scenarios (YADE or LAMMPS): settle, tilt, steady state, averaging",
+        description="Run scenarios with YADE (default) or LAMMPS (units d = rho_p = g = 1; times in (d/g)^1/2). Each run settles, "
         "tilts, runs until kinetic energy and flow height are stationary (TOST equivalence test on the drift), "
         "then records snapshots until the block-averaged standard error of the core nu, u, T reaches the "
-        "level's tolerance or its time cap. Results: RUNS/yade/<id>/<fidelity>/. A killed run resumes when "
+        "level's tolerance or its time cap. Results: RUNS/<engine>/<id>/<fidelity>/. A killed run resumes when "
         "run again. --json ends with one JSON object per scenario (a list for several) with status "
         "('ok' | 'not_steady' | 'failed' | 'invalid_input'), result_dir, steps, wall_s, steps_per_s, "
         "t_steady, t_averaged, message.",
@@ -28,6 +27,10 @@ def register(sub) -> None:
     p.add_argument("--all", action="store_true", help="every scenario in validation/scenarios")
     p.add_argument("--fidelity", default="smoke", choices=fid_mod.ORDER,
                    help="fidelity level: " + "; ".join(f"{f.name}: {f.description}" for f in fid_mod.LADDER.values()))
+    p.add_argument("--engine", default="yade", choices=ENGINES,
+                   help="DEM engine (default yade); results in RUNS/<engine>/<id>/<fidelity>/")
+    p.add_argument("--ranks", type=int, default=1,
+                   help="LAMMPS MPI ranks (mpirun -np N lmp) or YADE OpenMP threads (default 1)")
     p.add_argument("--root", default="runs", help="results root directory (default runs/)")
     p.add_argument("--jobs", type=int, default=1, help="scenarios run side by side (each YADE -j1)")
     p.add_argument("--scheduler", default=None, help="Dask scheduler address: submit the runs to that cluster")
@@ -49,11 +52,14 @@ def run(args: argparse.Namespace) -> int:
     if not ids:
         raise ValueError("name at least one scenario (see `harness scenarios`) or use --all")
     scs = [sc_mod.get(i) for i in ids]  # invalid input fails here, before anything runs
-    if not YadeEngine().available():
-        print(f"harness run: error: {INSTALL_HINT}", file=sys.stderr)
+    if args.ranks < 1:
+        raise ValueError(f"--ranks must be >= 1; got {args.ranks}")
+    eng = make_engine(args.engine, args.ranks)
+    if not eng.available():
+        print(f"harness run: error: {eng.install_hint}", file=sys.stderr)
         if args.json:
             print(json.dumps({"status": "failed", "result_dir": None, "steps": 0, "wall_s": 0.0, "steps_per_s": 0.0,
-                              "t_steady": None, "t_averaged": None, "message": INSTALL_HINT}))
+                              "t_steady": None, "t_averaged": None, "message": eng.install_hint}))
         return 3
     tasks = []
     for s in scs:
@@ -63,7 +69,8 @@ def run(args: argparse.Namespace) -> int:
         elif args.from_scenario:
             start = (args.from_scenario, args.fidelity)
         tasks.append(RunTask(s, args.fidelity, root=args.root, resume=not args.no_resume, timeout_s=args.timeout,
-                             start_from=start, progress=not args.quiet and len(scs) == 1 and not args.scheduler))
+                             start_from=start, progress=not args.quiet and len(scs) == 1 and not args.scheduler,
+                             engine=args.engine, ranks=args.ranks))
     results = map_scenarios(tasks, jobs=args.jobs, scheduler=args.scheduler)
     for r in results:
         print(f"{r.scenario}/{r.fidelity}: {r.status} - {r.message}", file=sys.stderr)

@@ -11,7 +11,8 @@ from continuum import routes
 
 def add_common(p: argparse.ArgumentParser) -> None:
     p.add_argument("--fidelity", default="quick", help="DEM fidelity level (see `harness run --help`; default quick)")
-    p.add_argument("--engine", default="yade", choices=("yade",), help="DEM engine (default yade)")
+    p.add_argument("--engine", default="yade", choices=("yade", "lammps", "both"),
+                   help="DEM engine (default yade); 'both' runs YADE and LAMMPS and adds the engine-agreement table")
     p.add_argument("--routes", nargs="+", default=["algebraic", "bvp", "fipy"], choices=sorted(routes.ROUTES),
                    help="continuum routes to run (default: all)")
     p.add_argument("--out", default="report", help="report directory (default report/)")

@@ -28,17 +28,38 @@ class RunTask:
     timeout_s: float | None = None
     start_from: tuple[str, str] | None = None
     progress: bool = False
+    engine: str = "yade"
+    ranks: int = 1
+
+
+ENGINES = ("yade", "lammps")
+
+
+def make_engine(name: str = "yade", ranks: int = 1):
+    """The DEM engine object by name: YADE (``ranks`` = OpenMP threads) or LAMMPS (MPI ranks)."""
+    if ranks < 1:
+        raise ValueError(f"ranks must be >= 1; got {ranks}")
+    if name == "yade":
+        from .engine_yade import YadeEngine
+
+        return YadeEngine(threads=ranks)
+    if name == "lammps":
+        from harness.dem_lammps.engine import LammpsEngine
+
+        return LammpsEngine(ranks=ranks)
+    raise ValueError(f"engine must be one of {', '.join(ENGINES)}; got {name!r}")
 
 
 def run_task(task: RunTask) -> RunResult:
     """Run one task; any unexpected exception becomes a ``failed`` result with its message."""
     try:
         return run_scenario(task.scenario, task.fidelity, root=task.root, resume=task.resume,
-                            timeout_s=task.timeout_s, progress=task.progress, start_from=task.start_from)
+                            timeout_s=task.timeout_s, progress=task.progress, start_from=task.start_from,
+                            engine=make_engine(task.engine, task.ranks))
     except Exception as exc:  # noqa: BLE001 - one broken task must not sink a sweep
         sid = getattr(task.scenario, "id", str(task.scenario))
         fname = getattr(task.fidelity, "name", str(task.fidelity))
-        return RunResult("failed", str(result_dir(sid, fname, task.root)), message=f"{type(exc).__name__}: {exc}",
+        return RunResult("failed", str(result_dir(sid, fname, task.root, task.engine)), message=f"{type(exc).__name__}: {exc}",
                          scenario=sid, fidelity=fname, failure="exception")
 
 

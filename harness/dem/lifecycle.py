@@ -139,13 +139,15 @@ class _Progress:
 
 def run_scenario(scenario, fidelity="smoke", *, root: str | os.PathLike = "runs", resume: bool = True,
                  timeout_s: float | None = None, progress: bool = True, start_from=None,
-                 engine: YadeEngine | None = None) -> RunResult:
+                 engine=None) -> RunResult:
     """Run (or resume) one scenario at one fidelity; never raises for a failed simulation.
 
     ``scenario``: a `harness.scenarios.Scenario` or its id. ``fidelity``: a level name or a
     `Fidelity`. ``timeout_s``: wall-clock limit of this call (a timeout is a classified failure;
     the run can be resumed later). ``start_from``: ``(scenario_id, fidelity_name)`` of a finished
     run whose end state this run starts from (same particle numbers and tile required).
+    ``engine``: a DEM engine object (`engine_yade.YadeEngine` by default, or
+    `harness.dem_lammps.engine.LammpsEngine`); results go to ``<root>/<engine.name>/…``.
     """
     from harness import scenarios as sc_mod
 
@@ -190,6 +192,8 @@ def engine_hint() -> str:
 class _Run:
     def __init__(self, sc, eff, fid, contact, rdir: Path, engine, resume, timeout_s, progress, start_from, root):
         self.sc, self.eff, self.fid, self.contact = sc, eff, fid, contact
+        # Engines stop a segment within half a time step of its target time.
+        self.t_eps = 0.5 * contact.dt + 1e-9
         self.dir, self.engine, self.timeout_s = rdir, engine, timeout_s
         self.resume, self.start_from, self.root = resume, start_from, root
         self.progress = _Progress(progress, f"{sc.id}/{fid.name}", contact.dt)
@@ -270,7 +274,7 @@ class _Run:
         if self.segdir.exists():
             for f in self.segdir.iterdir():
                 if f.name.split(".")[0] not in keep:
-                    f.unlink()
+                    shutil.rmtree(f) if f.is_dir() else f.unlink()
         if self.snapdir.exists():
             for f in self.snapdir.glob("snap_*.npz*"):
                 try:
@@ -383,7 +387,7 @@ class _Run:
                 return self.finish(st, "invalid_input", err)
         for d in (self.ckdir, self.segdir, self.snapdir):
             d.mkdir(parents=True, exist_ok=True)
-        script = self.dir / "script.py"
+        script = self.dir / getattr(self.engine, "script_name", "script.py")
         self.script_sha = self.engine.write_script(script, self.eff, self.fid.name, self.contact)
         self.save_state(st)
         while st["phase"] != "done":
@@ -398,6 +402,10 @@ class _Run:
                 return self.finish(st, "failed", f"{res.failure}: {res.message} (log: {self.log})",
                                    failure=res.failure)
             s = res.status
+            if int(s.get("steps", 0)) == 0:
+                # A segment that advances nothing would loop forever; classify it instead.
+                return self.finish(st, "failed", f"the engine made no progress in segment {name} at t = {st['t']:.4g} "
+                                   f"(log: {self.log})", failure="crash")
             prev = {k: st[k] for k in ("segment", "checkpoint", "checkpoint_sha256", "t", "iter", "phase",
                                        "snapshot_index", "t_tilt", "t_steady", "t_avg0", "verdict")}
             prev["segments"] = list(st["segments"])
@@ -418,11 +426,11 @@ class _Run:
     def advance(self, st: dict, s: dict) -> None:
         fid = self.fid
         if st["phase"] == "settle":
-            if s.get("stop") == "ke_below" or st["t"] >= fid.settle_t_max - 1e-9:
+            if s.get("stop") == "ke_below" or st["t"] >= fid.settle_t_max - self.t_eps:
                 st["phase"], st["t_tilt"] = "flow", st["t"]
         elif st["phase"] == "flow":
             tf = st["t"] - st["t_tilt"]
-            if tf >= max(fid.flow_t_min, fid.steady_window) - 1e-9:
+            if tf >= max(fid.flow_t_min, fid.steady_window) - self.t_eps:
                 e = self.energy(st)
                 sel = e["t"] > st["t_tilt"]
                 v = steady.steady_verdict(e["t"][sel], {"KE": e["KE"][sel], "h": e["h"][sel]},
@@ -430,14 +438,14 @@ class _Run:
                 st["verdict"] = dict(v.to_dict(), t=st["t"])
                 if v.steady:
                     st.update(phase="average", t_steady=tf, t_avg0=st["t"])
-                elif tf >= fid.flow_t_max - 1e-9:
+                elif tf >= fid.flow_t_max - self.t_eps:
                     st.update(phase="average", t_steady=None, t_avg0=st["t"])
         elif st["phase"] == "average":
             ta = st["t"] - st["t_avg0"]
             steady_ok = bool(st["verdict"] and st["verdict"].get("steady"))
             stats = self.core_stats()
             st["core"] = stats
-            if ta >= fid.avg_t_min - 1e-9:
+            if ta >= fid.avg_t_min - self.t_eps:
                 conv = stats.get("max_core_relse", math.inf) <= fid.avg_tol
                 if not steady_ok:
                     st.update(phase="done", final_status="not_steady",
@@ -448,7 +456,7 @@ class _Run:
                     st.update(phase="done", final_status="ok",
                               final_message=f"steady after {st['t_steady']:.3g} (d/g)^1/2; core profiles "
                               f"converged (max relative SE {stats['max_core_relse']:.3g} <= {fid.avg_tol:g})")
-                elif ta >= fid.avg_t_max - 1e-9:
+                elif ta >= fid.avg_t_max - self.t_eps:
                     st.update(phase="done", final_status="ok",
                               final_message=f"steady after {st['t_steady']:.3g} (d/g)^1/2; averaging stopped at "
                               f"the time cap {fid.avg_t_max:g} with max relative SE "

@@ -1,0 +1,315 @@
+"""The LAMMPS engine: the segment interface of `harness.dem.engine_yade.YadeEngine`, run by ``lmp``.
+
+Units d = rho_p = g = 1. The lifecycle (`harness.dem.lifecycle`) calls ``available()``,
+``version()``, ``write_script(path, scenario, fidelity_name, contact)`` and
+``run_segment(script, control, workdir, log_path, timeout_s, on_progress)`` with the same control
+dict as the YADE script (``action`` build|continue, ``load``, ``save``, ``t_end``, ``theta_deg``,
+``log_dt``, ``stop_ke``, ``min_t``, ``snapshot_dir``, ``snapshot_dt``, ``snapshot_index``,
+``energy_csv``, ``status_json``, ``progress_s``), and gets the same outputs: the energy CSV
+(t, KE, h, u_mean, steps), the status JSON, snapshots ``snap_%06d.npz`` and the checkpoint.
+
+Checkpoint (``*.lmp.tar``): an uncompressed tar of the LAMMPS restart file (atoms, shear history
+of pair and walls) and ``clock.json`` (t, step, dt). The clock is needed because this LAMMPS
+version resets ``time`` to 0 at the first run after ``read_restart``.
+
+Serial: ``lmp -in ...``; ``ranks`` > 1: ``mpirun -np N lmp -in ...`` (``--allow-run-as-root`` when
+running as root). ``EKT_LAMMPS`` overrides the executable.
+"""
+
+from __future__ import annotations
+
+import ctypes
+import hashlib
+import io
+import json
+import os
+import queue
+import re
+import shutil
+import signal
+import subprocess
+import tarfile
+import threading
+import time
+from pathlib import Path
+from typing import Callable
+
+from harness.dem.engine_yade import SegmentResult
+from harness.scenarios import Scenario
+
+from . import dump, inputs
+
+INSTALL_HINT = (
+    "lmp (LAMMPS) is not on PATH: install it with `sudo apt-get install -y lammps` (Debian/Ubuntu; "
+    "only needed for --engine lammps), or set EKT_LAMMPS=/path/to/lmp"
+)
+SCENE_SIDECAR = "lammps_scene.json"
+DATA_FILE = "init.data"
+#: Per-segment LAMMPS work folder (input, log, dumps, restart) under the run directory; removed
+#: after a successful segment, kept after a failure for inspection.
+WORK_DIR = "lammps_work"
+_PROGRESS = re.compile(r"EKT-PROGRESS t=(\S+) iter=(\d+) sps=(\S+) KE=(\S+) h=(\S+) u=(\S+)")
+
+
+def _die_with_parent() -> None:  # pragma: no cover - runs in the child
+    try:
+        ctypes.CDLL("libc.so.6").prctl(1, signal.SIGKILL)  # PR_SET_PDEATHSIG: no orphan if we die
+    except Exception:
+        pass
+
+
+def _atomic_bytes(path: Path, data: bytes) -> None:
+    tmp = path.with_name(path.name + ".tmp")
+    tmp.write_bytes(data)
+    os.replace(tmp, path)
+
+
+def _atomic_json(path: Path, obj: dict) -> None:
+    _atomic_bytes(Path(path), (json.dumps(obj, indent=1) + "\n").encode())
+
+
+def write_checkpoint(path: Path, restart: Path, clock: dict) -> None:
+    buf = io.BytesIO()
+    with tarfile.open(fileobj=buf, mode="w") as tar:
+        tar.add(restart, arcname="state.restart")
+        info = tarfile.TarInfo("clock.json")
+        raw = json.dumps(clock).encode()
+        info.size = len(raw)
+        tar.addfile(info, io.BytesIO(raw))
+    _atomic_bytes(Path(path), buf.getvalue())
+
+
+def read_checkpoint(path: Path, into: Path) -> tuple[Path, dict]:
+    """Unpack a checkpoint into ``into``: (restart file, clock dict)."""
+    try:
+        with tarfile.open(path, mode="r") as tar:
+            tar.extract("state.restart", into)
+            clock = json.loads(tar.extractfile("clock.json").read())  # type: ignore[union-attr]
+    except (tarfile.TarError, KeyError, OSError, json.JSONDecodeError) as exc:
+        raise ValueError(f"{path}: not a LAMMPS checkpoint of this harness ({exc})") from None
+    return into / "state.restart", clock
+
+
+class LammpsEngine:
+    name = "lammps"
+    checkpoint_suffix = ".lmp.tar"
+    script_name = "scene.lmp"
+
+    install_hint = INSTALL_HINT
+
+    def __init__(self, executable: str | None = None, ranks: int = 1):
+        if int(ranks) < 1:
+            raise ValueError(f"ranks must be >= 1; got {ranks!r}")
+        self.executable = executable or os.environ.get("EKT_LAMMPS") or "lmp"
+        self.ranks = int(ranks)
+        self.threads = self.ranks  # what the lifecycle records as engine_threads
+
+    # ---------------------------------------------------------------- discovery
+    def path(self) -> str | None:
+        return shutil.which(self.executable)
+
+    def available(self) -> bool:
+        return self.path() is not None and (self.ranks == 1 or shutil.which("mpirun") is not None)
+
+    def require(self) -> str:
+        p = self.path()
+        if p is None:
+            raise FileNotFoundError(INSTALL_HINT)
+        return p
+
+    _version_cache: dict = {}
+
+    def version(self) -> str:
+        """LAMMPS's version string, e.g. '29 Sep 2021 - Update 2' (from ``lmp -h``; cached)."""
+        p = self.require()
+        if p not in self._version_cache:
+            try:
+                out = subprocess.run([p, "-h"], capture_output=True, text=True, timeout=60).stdout
+                m = re.search(r" - (\d+ \w+ \d{4}(?: - Update \d+)?)", out)
+                self._version_cache[p] = m.group(1) if m else out.strip().splitlines()[0]
+            except Exception as exc:  # noqa: BLE001 - a version probe must not sink a run
+                self._version_cache[p] = f"unknown ({exc})"
+        return self._version_cache[p]
+
+    def command(self, input_path: Path, log: Path) -> list[str]:
+        base = [self.require(), "-in", str(input_path), "-log", str(log), "-nocite"]
+        if self.ranks == 1:
+            return base
+        mpi = ["mpirun", "-np", str(self.ranks)]
+        if hasattr(os, "geteuid") and os.geteuid() == 0:
+            mpi.append("--allow-run-as-root")
+        return mpi + base
+
+    # ---------------------------------------------------------------- inputs
+    def write_script(self, path: Path, scenario, fidelity_name: str, contact) -> str:
+        """Write the documented scene (``path``), the initial configuration (``init.data``) and
+        the sidecar the segments are generated from; return the sha256 of scene + data."""
+        path = Path(path)
+        lc = inputs.LammpsContact.from_yade(contact)
+        text = inputs.scene_text(scenario, fidelity_name, contact, lc)
+        data = inputs.data_file(scenario)
+        _atomic_bytes(path, text.encode())
+        _atomic_bytes(path.parent / DATA_FILE, data.encode())
+        _atomic_json(path.parent / SCENE_SIDECAR, {"scenario": scenario.to_dict(), "fidelity": fidelity_name,
+                                                   "lammps_contact": lc.to_dict(), "contact": contact.to_dict()})
+        return hashlib.sha256(text.encode() + data.encode()).hexdigest()
+
+    def write_inputs(self, scenario, fidelity_name: str, contact, run_dir: Path) -> Path:
+        """Convenience: `write_script` into ``run_dir/scene.lmp``; returns its path."""
+        run_dir = Path(run_dir)
+        run_dir.mkdir(parents=True, exist_ok=True)
+        p = run_dir / self.script_name
+        self.write_script(p, scenario, fidelity_name, contact)
+        return p
+
+    @staticmethod
+    def _scene(script: Path):
+        side = json.loads((Path(script).parent / SCENE_SIDECAR).read_text())
+        sc = Scenario(**side["scenario"])
+        return sc, inputs.LammpsContact(**side["lammps_contact"]), side
+
+    # ---------------------------------------------------------------- one segment
+    def run_segment(self, script: Path, control: dict, workdir: Path, log_path: Path,
+                    timeout_s: float | None = None,
+                    on_progress: Callable[[dict], None] | None = None) -> SegmentResult:
+        """Run one segment; never raises for a failed simulation (the failure is classified)."""
+        self.require()
+        sc, lc, side = self._scene(script)
+        workdir = Path(workdir)
+        name = str(control.get("segment", "segment"))
+        # outside segments/: the lifecycle rolls that folder back file by file
+        seg = workdir / WORK_DIR / name
+        shutil.rmtree(seg, ignore_errors=True)
+        (seg / "dumps").mkdir(parents=True)
+        status_path = Path(control["status_json"])
+        status_path.unlink(missing_ok=True)
+        t0, step0 = 0.0, 0
+        if control["action"] != "build":
+            try:
+                restart, clock = read_checkpoint(Path(control["load"]), seg)
+            except ValueError as exc:
+                return SegmentResult(False, "missing_output", str(exc))
+            t0, step0 = float(clock["t"]), int(clock["step"])
+            control = dict(control, load=str(restart))
+        paths = {"data": str(Path(script).parent / DATA_FILE), "energy_csv": str(seg / "energy.raw.csv"),
+                 "restart_out": str(seg / "out.restart"), "end_json": str(seg / "end.json"),
+                 "dump_dir": str(seg / "dumps")}
+        inp = seg / "in.segment"
+        inp.write_text(inputs.segment_input(sc, lc, control, paths, t0=t0, step0=step0))
+        cmd = self.command(inp, seg / "lammps.log")
+        rc, wall, timed_out = _run(cmd, seg, log_path, name, timeout_s, on_progress)
+        if timed_out:
+            return SegmentResult(False, "timeout", f"LAMMPS segment killed after the {timeout_s:g} s timeout",
+                                 returncode=rc, wall_s=wall)
+        end_p = seg / "end.json"
+        end = json.loads(end_p.read_text()) if end_p.exists() else {}
+        if end.get("n_escaped", 0) > 0:
+            st = dict(ok=False, failure="escape", t=end["t"], iter=end["iter"], n_escaped=int(end["n_escaped"]),
+                      message=f"{int(end['n_escaped'])} flowing spheres left the domain by t={end['t']:.3f}")
+            _atomic_json(status_path, st)
+            return SegmentResult(False, "escape", st["message"], st, rc, wall)
+        if rc != 0:
+            return SegmentResult(False, "crash", f"LAMMPS exited with code {rc}: {_errors(seg / 'lammps.log')}",
+                                 {}, rc, wall)
+        if not end or not Path(paths["restart_out"]).exists():
+            return SegmentResult(False, "missing_output", "LAMMPS ended without its end state or restart file",
+                                 {}, rc, wall)
+        _write_energy(Path(paths["energy_csv"]), Path(control["energy_csv"]), step0)
+        written: list[str] = []
+        idx = int(control.get("snapshot_index", 0))
+        if control.get("snapshot_dir"):
+            eff = sc.effects()
+            walls = (("floor", "side") if sc.sidewalls else ("floor",)) if "stresses" in eff else ()
+            meta = {"scenario": sc.id, "fidelity": side["fidelity"], "effects": eff, "engine": "lammps",
+                    "engine_version": self.version(), "contact": side["contact"],
+                    "lammps_contact": side["lammps_contact"], "units": "d = rho_p = g = 1",
+                    "frame": "x down-slope, z normal to the base; floor top at z = 0; walls at y = 0 and y = ly",
+                    "force_convention": "force ON id1 FROM id2 (normal + tangential incl. dashpots); id2 = -1: wall"}
+            try:
+                written = dump.convert_dumps(
+                    seg / "dumps", control["snapshot_dir"], idx, step_after=step0, dt=lc.dt, t0=t0, step0=step0,
+                    box=(sc.lx, sc.ly, sc.lz - inputs.Z_FLOOR_BELOW), periodic=(True, not sc.sidewalls, False),
+                    theta_deg=float(control["theta_deg"]), meta=meta, walls=walls)
+            except ValueError as exc:
+                return SegmentResult(False, "missing_output", f"snapshot conversion failed: {exc}", {}, rc, wall)
+            idx += len(written)
+        write_checkpoint(Path(control["save"]), Path(paths["restart_out"]),
+                         {"t": end["t"], "step": end["iter"], "dt": lc.dt})
+        steps = int(end["iter"]) - step0
+        stop = "t_end" if end["t"] >= float(control["t_end"]) - 1e-6 * lc.dt else (
+            "ke_below" if control.get("stop_ke") is not None else "t_end")
+        status = dict(ok=True, t=end["t"], iter=int(end["iter"]), steps=steps, wall_s=wall,
+                      steps_per_s=steps / max(wall, 1e-9), stop=stop, ke=end["ke"], h=end["h"],
+                      u_mean=end["u_mean"], snapshots=written, snapshot_index=idx, engine="lammps",
+                      engine_version=self.version(), ranks=self.ranks)
+        _atomic_json(status_path, status)
+        shutil.rmtree(seg, ignore_errors=True)  # inputs/logs are reproducible; the log is in run.log
+        return SegmentResult(True, None, "", status, rc, wall)
+
+
+def _write_energy(raw: Path, out: Path, step0: int) -> None:
+    """The lifecycle's CSV: rows after the segment's first step (fix print also prints at setup)."""
+    rows = ["t,KE,h,u_mean,steps"]
+    if raw.exists():
+        for ln in raw.read_text().splitlines():
+            if ln and not ln.startswith(("#", "t,")) and int(float(ln.rsplit(",", 1)[1])) > step0:
+                rows.append(ln)
+    _atomic_bytes(out, ("\n".join(rows) + "\n").encode())
+
+
+def _errors(log: Path) -> str:
+    try:
+        lines = [ln.strip() for ln in log.read_text(errors="replace").splitlines() if ln.strip()]
+    except OSError:
+        return ""
+    err = [ln for ln in lines if ln.startswith("ERROR")]
+    return " | ".join(err[-2:] or lines[-3:])
+
+
+def _run(cmd: list[str], cwd: Path, log_path: Path, name: str, timeout_s: float | None,
+         on_progress: Callable[[dict], None] | None) -> tuple[int, float, bool]:
+    """Run ``cmd``, stream stdout into ``log_path``, parse progress lines; kill on timeout."""
+    t0 = time.monotonic()
+    with open(log_path, "a") as log:
+        log.write(f"\n=== segment {name}: {' '.join(cmd)}\n")
+        log.flush()
+        proc = subprocess.Popen(cmd, cwd=cwd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, bufsize=1,
+                                preexec_fn=_die_with_parent, start_new_session=True)
+        lines: queue.Queue = queue.Queue()
+
+        def reader() -> None:
+            for line in proc.stdout:  # type: ignore[union-attr]
+                lines.put(line)
+            lines.put(None)
+
+        th = threading.Thread(target=reader, daemon=True)
+        th.start()
+        timed_out = False
+        while True:
+            remaining = None if timeout_s is None else timeout_s - (time.monotonic() - t0)
+            if remaining is not None and remaining <= 0:
+                timed_out = True
+                try:
+                    os.killpg(proc.pid, signal.SIGKILL)  # mpirun and its ranks: our own session only
+                except ProcessLookupError:
+                    pass
+                break
+            try:
+                line = lines.get(timeout=0.5 if remaining is None else max(0.01, min(0.5, remaining)))
+            except queue.Empty:
+                continue
+            if line is None:
+                break
+            log.write(line)
+            m = _PROGRESS.search(line)
+            if m and on_progress:
+                try:
+                    on_progress(dict(t=float(m.group(1)), iter=int(m.group(2)), sps=float(m.group(3)),
+                                     KE=float(m.group(4)), h=float(m.group(5)), u=float(m.group(6))))
+                except ValueError:
+                    pass
+        rc = proc.wait()
+        th.join(timeout=5)
+        wall = time.monotonic() - t0
+        log.write(f"=== segment {name} exit code {rc}, {wall:.1f} s\n")
+    return rc, wall, timed_out

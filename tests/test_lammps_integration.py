@@ -1,0 +1,143 @@
+"""Real LAMMPS (``lmp``) at the smoke level: collisions, a chute that flows, valid snapshots.
+
+Units d = rho_p = g = 1. Skipped with a reason when ``lmp`` is not on PATH
+(``sudo apt-get install -y lammps``). Serial runs only (one rank). About 30 s in total.
+"""
+
+from __future__ import annotations
+
+import math
+import shutil
+from dataclasses import replace
+
+import numpy as np
+import pytest
+
+from harness.coarse_grain import CGSpec, coarse_grain_snapshot
+from harness.dem.contact import ContactParameters
+from harness.snapshot import load_snapshot
+
+lammps = pytest.mark.skipif(shutil.which("lmp") is None, reason="LAMMPS (lmp) not on PATH: apt-get install lammps")
+
+
+@lammps
+@pytest.mark.parametrize("kind", ["pp", "pb"])
+@pytest.mark.parametrize("en", [0.5, 0.7])
+def test_collision_restitution_within_one_percent(kind, en):
+    """Measured e_n and t_c in LAMMPS vs YADE's clipped law with the same pair k_n, c_n
+    (reduced mass m/2 for pp, m for the un-integrated base). At a tenth of the production time
+    step the time-integration error is < 0.1 %, so 1 % tests the mapping, not the integrator.
+    (At the production step t_c/50 the measured values scatter by up to 1.4 % with the phase of
+    the touch relative to the step grid: see lammps_calibration.json.)"""
+    from harness.dem_lammps.calibrate import measure
+
+    c = ContactParameters.from_restitution(en, 1e4, 0.45)
+    pred = c.predicted()
+    ref = "pp" if kind == "pp" else "pb"
+    m = measure(replace(c, dt=c.dt / 10), kind)
+    assert m["en"] == pytest.approx(pred[f"en_{ref}"], rel=0.01)
+    assert m["tc"] == pytest.approx(pred[f"tc_{ref}"], rel=0.01)
+
+
+@lammps
+@pytest.mark.parametrize("kind", ["pp", "pb"])
+def test_phase_averaged_restitution_at_the_production_step(kind):
+    """At the runs' time step t_c/50, averaged over touch phases (as collisions in a flow are):
+    e_n within 1 % of YADE's clipped law (measured here: -0.5 % pp, -0.2 % pb at e_n = 0.5)."""
+    from harness.dem_lammps.calibrate import phase_averaged
+
+    c = ContactParameters.from_restitution(0.5, 1e4, 0.45)
+    ref = "pp" if kind == "pp" else "pb"
+    m = phase_averaged(c, kind)
+    assert m["en"] == pytest.approx(c.predicted()[f"en_{ref}"], rel=0.01)
+    assert m["tc"] == pytest.approx(c.predicted()[f"tc_{ref}"], rel=0.01)
+
+
+@lammps
+@pytest.mark.yade
+@pytest.mark.skipif(shutil.which("yade") is None, reason="yade not on PATH")
+def test_lammps_reproduces_yades_measured_collisions():
+    """Paired with real YADE: the same collision geometry (harness.dem.calibration) in both
+    engines. Same contact law, same time step, and both integrators use the half-step velocity in
+    the dashpot, so they agree to rounding; 0.1 % leaves room for a one-ulp different touch
+    test. YADE's base collision touches exactly on a step (a tie): compare with the LAMMPS
+    outcome on YADE's side of the tie (gap x (1 - 1e-6))."""
+    from harness.dem import calibration
+    from harness.dem_lammps.calibrate import yade_pairing
+
+    y = {c["name"]: c for c in calibration.measure((0.5,), 1e4)["cases"]}
+    c = ContactParameters.from_restitution(0.5, 1e4, 0.0)
+    lp = yade_pairing(c)
+    assert lp["en_pp"] == pytest.approx(y["en0.5-pp"]["en"], rel=1e-3)
+    assert lp["tc_steps_pp"] == pytest.approx(y["en0.5-pp"]["tc"], rel=1e-3)
+    assert lp["en_pb_tie"][0] == pytest.approx(y["en0.5-pb"]["en"], rel=1e-3)
+    assert lp["tc_steps_pb_tie"][0] == pytest.approx(y["en0.5-pb"]["tc"], rel=1e-3)
+
+
+@pytest.fixture(scope="module")
+def smoke_run(tmp_path_factory):
+    from harness.dem.lifecycle import run_scenario
+    from harness.dem_lammps.engine import LammpsEngine
+
+    root = tmp_path_factory.mktemp("lammps-smoke")
+    return root, run_scenario("en0.5-th26", "smoke", root=root, resume=False, engine=LammpsEngine(), progress=False)
+
+
+@lammps
+def test_smoke_chute_flows_and_snapshots_coarse_grain(smoke_run):
+    tmp_path, r = smoke_run
+    assert r.status in ("ok", "not_steady"), r.message  # the smoke windows are too short to demand steady
+    assert r.failure is None  # in particular no "escape"
+    assert r.core["u_core"] > 0.3  # flowing: at rest it is 0 (grains sliding at 26 deg reach ~1 by t = 20)
+    snaps = sorted((tmp_path / "lammps" / "en0.5-th26" / "smoke" / "snapshots").glob("snap_*.npz"))
+    assert len(snaps) >= 4
+    s = load_snapshot(snaps[-1])
+    assert s.n_contacts > 0
+    assert np.all(s.pos[~s.fixed, 2] > 0) and s.meta.get("engine") == "lammps"
+    f = coarse_grain_snapshot(s, CGSpec(w=0.5, points=120))
+    assert np.all(np.isfinite(f["nu"])) and 0.45 < np.nanmax(f["nu"]) < 0.7
+    # Momentum balance normal to the base: at the bottom of the flow the contact pressure carries
+    # the weight of the layer, N m cos(theta)/A (one snapshot: 25 % for the bed's bouncing).
+    n = s.n_flowing
+    weight = n * math.pi / 6 * math.cos(math.radians(26.0)) / (s.box[0] * s.box[1])
+    z = np.linspace(0, s.box[2], 400)
+    szz = coarse_grain_snapshot(s, CGSpec(w=0.5), z)["szz"]
+    assert np.max(szz) == pytest.approx(weight, rel=0.25)
+
+
+@lammps
+def test_killed_run_resumes_to_the_same_state(smoke_run, tmp_path):
+    """A run stopped by its wall-clock limit resumes from its checkpoint (restart + clock in a
+    tar): serial LAMMPS is deterministic and the restart keeps the shear history, so the resumed
+    run ends in the same state as the uninterrupted one (to rounding of the text dumps)."""
+    from harness.dem.lifecycle import run_scenario
+    from harness.dem_lammps.engine import LammpsEngine
+
+    first = run_scenario("en0.5-th26", "smoke", root=tmp_path, resume=False, engine=LammpsEngine(), progress=False,
+                         timeout_s=2.0)
+    assert first.status == "failed" and first.failure == "timeout"
+    r = run_scenario("en0.5-th26", "smoke", root=tmp_path, resume=True, engine=LammpsEngine(), progress=False)
+    ref = smoke_run[1]
+    assert r.steps == ref.steps
+    assert r.core["nu_core"] == pytest.approx(ref.core["nu_core"], rel=1e-9)
+    assert r.core["u_core"] == pytest.approx(ref.core["u_core"], rel=1e-9)
+
+
+@lammps
+@pytest.mark.yade
+@pytest.mark.slow
+@pytest.mark.skipif(shutil.which("yade") is None, reason="yade not on PATH")
+def test_yade_and_lammps_agree_in_core_nu(tmp_path):
+    """Same scene, same smoke fidelity, both engines. Tolerance: |nu_L - nu_Y| <= 3 sigma with
+    sigma^2 = se_L^2 + se_Y^2 (block standard errors of the core mean), plus 0.01 for the
+    different chaotic trajectories of a not yet steady smoke flow (core nu varies by ~0.01
+    between seeds at this level)."""
+    from harness.dem.lifecycle import run_scenario
+    from harness.dem_lammps.engine import LammpsEngine
+
+    rl = run_scenario("en0.5-th26", "smoke", root=tmp_path, resume=False, engine=LammpsEngine(), progress=False)
+    ry = run_scenario("en0.5-th26", "smoke", root=tmp_path, resume=False, progress=False)
+    assert rl.failure is None and ry.failure is None, (rl.message, ry.message)
+    nl, ny = rl.core["nu_core"], ry.core["nu_core"]
+    sig = math.hypot(rl.core["nu_core_relse"] * nl, ry.core["nu_core_relse"] * ny)
+    assert abs(nl - ny) <= 3 * sig + 0.01, (nl, ny, sig)

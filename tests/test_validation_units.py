@@ -101,3 +101,19 @@ def test_claims_table_has_a_verdict_per_row_even_without_data():
     assert all(r["verdict"] in claims.VERDICTS for r in rows)
     assert all(r["verdict"] == "not tested" for r in rows)
     json.dumps(rows)
+
+
+def test_uncomputed_cases_are_not_evidence():
+    res = _results_with(lambda en, th: "not_run", alg_status="not_run")
+    assert claims.claim_existence_full(res)["verdict"] == "not tested"
+    assert claims.claim_existence_algebraic(res)["verdict"] == "not tested"
+
+
+def test_smoke_level_dem_gives_no_physics_verdict():
+    res = _results_with(lambda en, th: "ok")
+    res["fidelity"] = "smoke"
+    for sc in res["scenarios"].values():
+        sc["dem"] = {"status": "not_steady"}
+    assert claims.claim_dem_range(res)["verdict"] == "not tested"
+    res["fidelity"] = "quick"
+    assert claims.claim_dem_range(res)["verdict"] == "not reproduced"

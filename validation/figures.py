@@ -173,7 +173,8 @@ def plot_existence(path: Path, table: Sequence[Mapping[str, Any]], dem_points: S
             ax.plot(d["en"], d["theta"], mk, color="k", ms=6, mfc="none", label=lab)
     ax.set_xlabel(r"$e_n$")
     ax.set_ylabel(r"$\theta_{max}$ (deg)")
-    ax.legend(fontsize=7, frameon=False)
+    if ax.get_legend_handles_labels()[0]:
+        ax.legend(fontsize=7, frameon=False)
     data = pd.concat([df.assign(kind="theta_max"), dem.assign(kind="dem")], ignore_index=True)
     return _save(fig, path, data)
 
@@ -191,5 +192,6 @@ def plot_cost(path: Path, rows: Sequence[Mapping[str, Any]]) -> list[Path]:
             ax.annotate(f"{r['value']}", (r["wall_s"], r["error"]), fontsize=6, xytext=(2, 2), textcoords="offset points")
     ax.set_xlabel("wall time (s)")
     ax.set_ylabel("error against the finest level")
-    ax.legend(fontsize=7, frameon=False)
+    if ax.get_legend_handles_labels()[0]:
+        ax.legend(fontsize=7, frameon=False)
     return _save(fig, path, df)

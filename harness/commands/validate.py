@@ -19,6 +19,8 @@ def add_common(p: argparse.ArgumentParser) -> None:
     p.add_argument("--cache", default="runs/validate", help="stage cache directory (default runs/validate)")
     p.add_argument("--dem-root", default="runs", help="root of DEM run directories (default runs/)")
     p.add_argument("--no-existence", action="store_true", help="skip the theta_max existence map")
+    p.add_argument("--existence-time-limit", type=float, default=900.0,
+                   help="wall-clock limit (s) of each theta_max search per route and e_n (default 900)")
     p.add_argument("--no-cost", action="store_true", help="skip the accuracy-vs-cost sweeps")
     p.add_argument("--time-limit", type=float, default=None,
                    help="wall-clock limit (s) of each BVP/FiPy solve (default: the route's own, 60 s / 120 s)")
@@ -59,6 +61,7 @@ def config_from_args(args: argparse.Namespace):
         cost=not args.no_cost, out=Path(args.out), cache_root=Path(args.cache), dem_root=Path(args.dem_root),
         max_particles=getattr(args, "max_particles", 4000),
         route_options=_route_options(args),
+        existence_time_limit_s=args.existence_time_limit,
     )
 
 

@@ -129,3 +129,24 @@ def test_killed_sweep_resumes_without_redoing_finished_work(sweep):
     assert done_manifest.stat().st_mtime_ns == before  # A was not redone
     state = json.loads((tmp / "runs" / "yade" / B / "smoke" / "state.json").read_text())
     assert state.get("resumes", 0) >= 1  # B continued from its checkpoint, not from scratch
+
+
+@pytest.mark.skipif(shutil.which("lmp") is None, reason="lmp not on PATH (apt-get install lammps; ./scripts/test does it)")
+def test_engine_both_puts_yade_and_lammps_side_by_side(tmp_path):
+    args = HARNESS + ["validate", A, "--engine", "both", "--fidelity", "smoke", "--routes", "algebraic",
+                      "--no-existence", "--no-cost", "--jobs", "1", "--out", str(tmp_path / "report"),
+                      "--cache", str(tmp_path / "cache"), "--dem-root", str(tmp_path / "runs"), "--json"]
+    p = subprocess.run(args, capture_output=True, text=True, timeout=900, env=dict(os.environ, OPENBLAS_NUM_THREADS="1"))
+    assert p.returncode == 0, p.stderr[-3000:]
+    rows = json.loads((tmp_path / "report" / "engine_agreement.json").read_text())
+    assert {r["quantity"] for r in rows} == {"nu_core", "u_core", "T_core", "u_b", "Q_b"}
+    for r in rows:
+        assert {"lammps", "yade", "sigma", "z"} <= set(r)
+    # Same scene, same statistics: the dense core's ν must agree within 3 combined standard errors
+    # plus 0.01 (smoke flows are still accelerating, so the two chaotic runs are not yet stationary).
+    nu = next(r for r in rows if r["quantity"] == "nu_core")
+    assert abs(nu["difference"]) <= 3 * nu["sigma"] + 0.01
+    cost = json.loads((tmp_path / "report" / "engine_cost.json").read_text())
+    assert {c["engine"] for c in cost} == {"yade", "lammps"} and all(c["steps_per_s"] > 0 for c in cost)
+    csv = (tmp_path / "report" / "figures" / f"profiles_{A}.csv").read_text()
+    assert "DEM (yade)" in csv and "DEM (lammps)" in csv

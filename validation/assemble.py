@@ -59,6 +59,42 @@ def _messages(results: dict[str, Any]) -> list[dict[str, Any]]:
     return rows
 
 
+RESULTS_DIR = Path(__file__).resolve().parent / "results"
+
+
+def _committed_maps() -> str:
+    """Tables of ``validation/results/bvp_existence_map.csv`` and ``fipy_verdicts.csv`` (if present)."""
+    import pandas as pd
+
+    out = []
+    bvp = RESULTS_DIR / "bvp_existence_map.csv"
+    if bvp.exists():
+        df = pd.read_csv(bvp)
+        d = df[df["variant"] == "default"].copy()
+        d["cell"] = [("ok" if st == "ok" else f"{st} (σ_end {be:.2f})" if pd.notna(be) else st)
+                     for st, be in zip(d["status"], d["branch_end"])]
+        for walls, g in d.groupby("sidewalls"):
+            piv = g.pivot_table(index="en", columns="theta", values="cell", aggfunc="first")
+            rows = [{"e_n": en, **{f"{int(t)}°": piv.loc[en, t] for t in piv.columns}} for en in piv.index]
+            out.append(f"<h3>BVP, printed model, {'with' if walls else 'without'} sidewalls</h3><p>σ_end: the smallest "
+                       "factor on the top shear stress s_t (eq. 37) for which a steady solution exists; 1 would be the "
+                       f"printed model. Source: {html.escape(bvp.name)} (validation/bvp_existence.py).</p>"
+                       + report.table_html(rows, list(rows[0].keys())))
+        var = df[df["variant"] != "default"]
+        if len(var):
+            cols = [c for c in ("variant", "en", "theta", "sidewalls", "status", "h", "nu_b", "u_b", "branch_end",
+                                "reason", "theta_max") if c in var.columns]
+            out.append("<h3>BVP variants</h3>" + report.table_html(var[cols].to_dict("records"), cols, "status"))
+    fv = RESULTS_DIR / "fipy_verdicts.csv"
+    if fv.exists():
+        df = pd.read_csv(fv)
+        cols = [c for c in df.columns if c in ("top_pressure", "en", "theta_deg", "status", "verdict", "h", "mean_u",
+                                               "acceleration", "nu_t", "T_t", "nu_t_T_t", "t_final", "cells", "reason")]
+        out.append(f"<h3>FiPy relaxation verdicts</h3><p>Source: {html.escape(fv.name)} (validation/fipy_verdicts.py).</p>"
+                   + report.table_html(df[cols].to_dict("records"), cols, "status"))
+    return "".join(out)
+
+
 def build(results: dict[str, Any], out_dir: Path) -> Path:
     """Write every figure (PNG + CSV), every table (JSON + CSV) and ``index.html`` under ``out_dir``."""
     out_dir = Path(out_dir)
@@ -173,6 +209,11 @@ def build(results: dict[str, Any], out_dir: Path) -> Path:
         report.write_table(out_dir, "existence", ex)
         sections.append(("Existence map θ_max(e_n)", report.figure_html(png, "Largest inclination with a steady solution per "
                          "route, and the DEM's steady cases.", out_dir) + report.table_html(ex, ["route", "en", "theta_max", "limit", "wall_s"])))
+
+    # The committed existence map of the BVP route and the FiPy verdicts (validation/results/).
+    body = _committed_maps()
+    if body:
+        sections.append(("Existence, case by case (committed maps)", body))
 
     # Accuracy vs cost.
     cost = results.get("cost") or []

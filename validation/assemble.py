@@ -131,7 +131,8 @@ def build(results: dict[str, Any], out_dir: Path) -> Path:
                 others[f"DEM ({eng})"] = {k: np.asarray(op[k]) for k in op.columns}
         label = f"DEM ({engines[0]})" if engines else "DEM"
         figures.plot_profiles(png, f"{sid}: " + ", ".join(e["scenario"].get("effects", [])), dem_data, route_profiles,
-                              notes=notes, dem_label=label, dem_others=others)
+                              notes=notes, dem_label=label, dem_others=others,
+                              statuses={r: str(v.get("status")) for r, v in e.get("routes", {}).items()})
         body.append(report.figure_html(png, f"{sid}: ν, T, u against z.", out_dir))
     sections.append(("Profiles (paper Figs. 6, 7, 10)", "".join(body)))
 

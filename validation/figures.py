@@ -48,7 +48,7 @@ def _save(fig, path: Path, data: pd.DataFrame) -> list[Path]:
 def plot_profiles(
     path: Path, title: str, dem: Mapping[str, Any] | None, routes: Mapping[str, Mapping[str, Any] | None],
     z_b: float = 1.5, notes: Mapping[str, str] | None = None, dem_label: str = "DEM",
-    dem_others: Mapping[str, Mapping[str, Any]] | None = None,
+    dem_others: Mapping[str, Mapping[str, Any]] | None = None, statuses: Mapping[str, str] | None = None,
 ) -> list[Path]:
     """ν(z), T(z), u(z): DEM symbols (±1 s.e.), continuum routes as lines (paper Figs. 6, 7, 10).
 
@@ -74,8 +74,12 @@ def plot_profiles(
         for name, prof in routes.items():
             if prof is None or "z" not in prof or len(prof["z"]) == 0:
                 continue
-            st = ROUTE_STYLE.get(name, dict(ls="-.", color="C4", label=name))
-            ax.plot(prof[key], prof["z"], lw=1.3, **st)
+            st = dict(ROUTE_STYLE.get(name, dict(ls="-.", color="C4", label=name)))
+            verdict = (statuses or {}).get(name, "ok")
+            if verdict != "ok":  # a relaxed or last state, drawn as evidence: say it is not a steady solution
+                st["label"] = f"{st['label']} [{verdict}]"
+                st["lw"] = 0.9
+            ax.plot(prof[key], prof["z"], **{"lw": 1.3, **st})
             rows += [dict(source=name, field=key, z=zz, value=v, se=np.nan) for zz, v in zip(prof["z"], prof[key])]
         ax.axhline(z_b, color="0.8", lw=0.6, zorder=0)
         ax.set_xlabel(label)

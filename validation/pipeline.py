@@ -333,7 +333,7 @@ def run_dem_all(scenarios: list, cfg: ValidateConfig) -> dict[str, dict[str, Any
 
 
 # ---------------------------------------------------------------- accuracy vs cost
-BVP_TOLS = (1e-2, 1e-3, 1e-4, 1e-5, 1e-6, 1e-7, 1e-8)
+BVP_TOLS = (1e-2, 1e-3, 1e-4, 1e-5, 1e-6, 1e-7, 1e-8)  # coarse → fine
 FIPY_CELLS = (25, 50, 100, 200, 400)
 
 
@@ -344,29 +344,32 @@ def _max_err(a: dict[str, Any] | None, b: dict[str, Any] | None) -> float:
     return max(d["nu"], d["T"], d["u"])
 
 
+def _knob_sweep(cache: Cache, model: EKTModel, case: str, cfg: ValidateConfig, route: str, knob: str,
+                option: str, values: tuple) -> list[dict[str, Any]]:
+    """Solve ``model`` at each value of one fidelity knob; error against the finest converged value.
+
+    ``values`` run from coarse to fine; the reference is the finest value whose solve is "ok" (a
+    failed finest solve — e.g. the BVP at tol 1e-8, max nodes — must not blank the whole sweep).
+    """
+    sols = {}
+    for v in values:
+        stage = f"cost_{route}_{knob}{v:g}"
+        sols[v] = _guard(stage, case, lambda: solve_route(cache, case, stage, route, model, {option: v}, cfg.force,
+                                                          cfg.log), cfg.log)
+    ok = [v for v in values if sols[v].get("status") == "ok"]
+    ref = ok[-1] if ok else values[-1]
+    return [dict(route=route, knob=knob, value=v, wall_s=sols[v].get("wall_s"), error=_max_err(sols[v], sols[ref]),
+                 error_kind=f"max rel. diff. of nu, T, u vs {knob} = {ref:g}", status=sols[v].get("status"), case=case)
+            for v in values if v != ref]
+
+
 def cost_sweep(cache: Cache, model: EKTModel, case: str, cfg: ValidateConfig) -> list[dict[str, Any]]:
     """Wall time and error against the finest level for the BVP tolerance and the FiPy grid."""
     rows: list[dict[str, Any]] = []
     if "bvp" in cfg.routes:
-        sols = {}
-        for tol in BVP_TOLS:
-            sols[tol] = _guard(f"cost_bvp_{tol:g}", case, lambda: solve_route(
-                cache, case, f"cost_bvp_tol{tol:g}", "bvp", model, {"tol": tol}, cfg.force, cfg.log), cfg.log)
-        ref = sols[BVP_TOLS[-1]]
-        for tol in BVP_TOLS[:-1]:
-            rows.append(dict(route="bvp", knob="tol", value=tol, wall_s=sols[tol].get("wall_s"),
-                             error=_max_err(sols[tol], ref), error_kind="max rel. diff. of nu, T, u vs tol=1e-8",
-                             status=sols[tol].get("status"), case=case))
+        rows += _knob_sweep(cache, model, case, cfg, "bvp", "tol", "tol", BVP_TOLS)
     if "fipy" in cfg.routes:
-        sols = {}
-        for n in FIPY_CELLS:
-            sols[n] = _guard(f"cost_fipy_{n}", case, lambda: solve_route(
-                cache, case, f"cost_fipy_cells{n}", "fipy", model, {"cells": n}, cfg.force, cfg.log), cfg.log)
-        ref = sols[FIPY_CELLS[-1]]
-        for n in FIPY_CELLS[:-1]:
-            rows.append(dict(route="fipy", knob="cells", value=n, wall_s=sols[n].get("wall_s"),
-                             error=_max_err(sols[n], ref), error_kind=f"max rel. diff. vs {FIPY_CELLS[-1]} cells",
-                             status=sols[n].get("status"), case=case))
+        rows += _knob_sweep(cache, model, case, cfg, "fipy", "cells", "cells", FIPY_CELLS)
     return rows
 
 

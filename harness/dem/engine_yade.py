@@ -16,7 +16,6 @@ import json
 import os
 import queue
 import re
-import shutil
 import signal
 import subprocess
 import threading
@@ -26,6 +25,7 @@ from pathlib import Path
 from typing import Callable
 
 from yade_scripts.generate import generate, script_digest
+from .engine_base import ExternalEngine
 
 INSTALL_HINT = (
     "yade is not on PATH: install it with `sudo apt-get install yade` (Debian/Ubuntu; ~1.5 GB), "
@@ -53,41 +53,16 @@ def _die_with_parent() -> None:  # pragma: no cover - runs in the child
         pass
 
 
-class YadeEngine:
+class YadeEngine(ExternalEngine):
     name = "yade"
     checkpoint_suffix = ".bin.gz"
     install_hint = INSTALL_HINT
+    version_args = ("--version",)
+    version_pattern = r"Yade(?: version:)?\s+(\S+)"
 
     def __init__(self, executable: str | None = None, threads: int = 1):
         self.executable = executable or os.environ.get("EKT_YADE") or "yade"
         self.threads = threads
-
-    # ---------------------------------------------------------------- discovery
-    def path(self) -> str | None:
-        return shutil.which(self.executable)
-
-    def available(self) -> bool:
-        return self.path() is not None
-
-    def require(self) -> str:
-        p = self.path()
-        if p is None:
-            raise FileNotFoundError(INSTALL_HINT)
-        return p
-
-    _version_cache: dict = {}
-
-    def version(self) -> str:
-        """YADE's version string (from ``yade --version``; cached)."""
-        p = self.require()
-        if p not in self._version_cache:
-            try:
-                out = subprocess.run([p, "--version"], capture_output=True, text=True, timeout=60).stdout
-                m = re.search(r"Yade\s+(\S+)", out)
-                self._version_cache[p] = m.group(1) if m else out.strip().splitlines()[0]
-            except Exception as exc:  # noqa: BLE001 - a version probe must not sink a run
-                self._version_cache[p] = f"unknown ({exc})"
-        return self._version_cache[p]
 
     # ---------------------------------------------------------------- script
     def write_script(self, path: Path, scenario, fidelity_name: str, contact) -> str:

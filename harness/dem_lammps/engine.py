@@ -38,6 +38,7 @@ from harness.dem.engine_yade import SegmentResult
 from harness.scenarios import Scenario
 
 from . import dump, inputs
+from harness.dem.engine_base import ExternalEngine
 
 INSTALL_HINT = (
     "lmp (LAMMPS) is not on PATH: install it with `sudo apt-get install -y lammps` (Debian/Ubuntu; "
@@ -90,12 +91,14 @@ def read_checkpoint(path: Path, into: Path) -> tuple[Path, dict]:
     return into / "state.restart", clock
 
 
-class LammpsEngine:
+class LammpsEngine(ExternalEngine):
     name = "lammps"
     checkpoint_suffix = ".lmp.tar"
     script_name = "scene.lmp"
 
     install_hint = INSTALL_HINT
+    version_args = ("-h",)
+    version_pattern = r" - (\d+ \w+ \d{4}(?: - Update \d+)?)"
 
     def __init__(self, executable: str | None = None, ranks: int = 1):
         if int(ranks) < 1:
@@ -105,31 +108,9 @@ class LammpsEngine:
         self.threads = self.ranks  # what the lifecycle records as engine_threads
 
     # ---------------------------------------------------------------- discovery
-    def path(self) -> str | None:
-        return shutil.which(self.executable)
-
     def available(self) -> bool:
         return self.path() is not None and (self.ranks == 1 or shutil.which("mpirun") is not None)
 
-    def require(self) -> str:
-        p = self.path()
-        if p is None:
-            raise FileNotFoundError(INSTALL_HINT)
-        return p
-
-    _version_cache: dict = {}
-
-    def version(self) -> str:
-        """LAMMPS's version string, e.g. '29 Sep 2021 - Update 2' (from ``lmp -h``; cached)."""
-        p = self.require()
-        if p not in self._version_cache:
-            try:
-                out = subprocess.run([p, "-h"], capture_output=True, text=True, timeout=60).stdout
-                m = re.search(r" - (\d+ \w+ \d{4}(?: - Update \d+)?)", out)
-                self._version_cache[p] = m.group(1) if m else out.strip().splitlines()[0]
-            except Exception as exc:  # noqa: BLE001 - a version probe must not sink a run
-                self._version_cache[p] = f"unknown ({exc})"
-        return self._version_cache[p]
 
     def command(self, input_path: Path, log: Path) -> list[str]:
         base = [self.require(), "-in", str(input_path), "-log", str(log), "-nocite"]

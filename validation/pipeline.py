@@ -97,16 +97,21 @@ def _guard(stage: str, sid: str, fn: Callable[[], dict[str, Any]], log) -> dict[
 
 # ---------------------------------------------------------------- continuum stages
 def solve_route(cache: Cache, sid: str, stage: str, route: str, model: EKTModel, options: dict[str, Any],
-                force: bool, log) -> dict[str, Any]:
-    """One continuum solve, cached; payload = the result's JSON summary, plus its profile."""
+                force: bool, log, cache_only: bool = False) -> dict[str, Any]:
+    """One continuum solve, cached; payload = the result's JSON summary, plus its profile.
+
+    ``cache_only``: never solve; a missing entry is reported as "not_run".
+    """
     key = stage_key(route=route, model=model.to_dict(), options=options, code=code_hash(*CONTINUUM_CODE))
-    if not force:
+    if not force or cache_only:
         hit = cache.get(sid, stage, key)
         if hit is not None:
             out = dict(hit["payload"])
             out["profile"] = _read_profile(cache.dir(sid, stage))
             out["cached"] = True
             return out
+    if cache_only:
+        return {"status": "not_run", "message": "no cached result", "profile": None}
     t0 = time.perf_counter()
     res: SolveResult = route_registry.solve(route, model, **options)
     summ = res.summary()
@@ -345,7 +350,7 @@ def _max_err(a: dict[str, Any] | None, b: dict[str, Any] | None) -> float:
 
 
 def _knob_sweep(cache: Cache, model: EKTModel, case: str, cfg: ValidateConfig, route: str, knob: str,
-                option: str, values: tuple) -> list[dict[str, Any]]:
+                option: str, values: tuple, cache_only: bool = False) -> list[dict[str, Any]]:
     """Solve ``model`` at each value of one fidelity knob; error against the finest converged value.
 
     ``values`` run from coarse to fine; the reference is the finest value whose solve is "ok" (a
@@ -355,7 +360,7 @@ def _knob_sweep(cache: Cache, model: EKTModel, case: str, cfg: ValidateConfig, r
     for v in values:
         stage = f"cost_{route}_{knob}{v:g}"
         sols[v] = _guard(stage, case, lambda: solve_route(cache, case, stage, route, model, {option: v}, cfg.force,
-                                                          cfg.log), cfg.log)
+                                                          cfg.log, cache_only=cache_only), cfg.log)
     ok = [v for v in values if sols[v].get("status") == "ok"]
     ref = ok[-1] if ok else values[-1]
     return [dict(route=route, knob=knob, value=v, wall_s=sols[v].get("wall_s"), error=_max_err(sols[v], sols[ref]),
@@ -363,14 +368,15 @@ def _knob_sweep(cache: Cache, model: EKTModel, case: str, cfg: ValidateConfig, r
             for v in values if v != ref]
 
 
-def cost_sweep(cache: Cache, model: EKTModel, case: str, cfg: ValidateConfig) -> list[dict[str, Any]]:
+def cost_sweep(cache: Cache, model: EKTModel, case: str, cfg: ValidateConfig,
+               cache_only: bool = False) -> list[dict[str, Any]]:
     """Wall time and error against the finest level for the BVP tolerance and the FiPy grid."""
     rows: list[dict[str, Any]] = []
     if "bvp" in cfg.routes:
-        rows += _knob_sweep(cache, model, case, cfg, "bvp", "tol", "tol", BVP_TOLS)
+        rows += _knob_sweep(cache, model, case, cfg, "bvp", "tol", "tol", BVP_TOLS, cache_only)
     if "fipy" in cfg.routes:
-        rows += _knob_sweep(cache, model, case, cfg, "fipy", "cells", "cells", FIPY_CELLS)
-    return rows
+        rows += _knob_sweep(cache, model, case, cfg, "fipy", "cells", "cells", FIPY_CELLS, cache_only)
+    return [r for r in rows if r["status"] != "not_run"]
 
 
 def dem_cost_rows(cache: Cache, scenarios: list, levels: Iterable[str], cfg: ValidateConfig) -> list[dict[str, Any]]:
@@ -507,7 +513,7 @@ def run_validate(ids: list[str] | None, cfg: ValidateConfig, cache_only: bool = 
     if cfg.cost:
         case_model, case = _cost_case(results, everything)
         if case_model is not None:
-            results["cost"] += cost_sweep(cache, case_model, case, cfg) if glob else []
+            results["cost"] += cost_sweep(cache, case_model, case, cfg, cache_only=not glob)
         try:
             from harness.dem.fidelity import ORDER
             levels = list(ORDER)

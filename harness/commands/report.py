@@ -11,7 +11,8 @@ from .validate import add_common, config_from_args
 def register(sub) -> None:
     p = sub.add_parser("report", help="rebuild the report from cached results only",
                        description="Rebuild report/index.html from the stage cache of earlier "
-                       "`harness validate` runs; nothing is computed. Units d = rho_p = g = 1.")
+                       "`harness validate` runs; nothing is computed. Give the same --fidelity, --routes and "
+                       "--time-limit as the validate run: they are part of the cache keys. Units d = rho_p = g = 1.")
     add_common(p)
     p.set_defaults(func=run)
 

@@ -52,6 +52,13 @@ def _pipeline_level(results: Results) -> bool:
     return results.get("fidelity") in PIPELINE_LEVELS
 
 
+def _pipeline_row(cid: str, claim: str, results: Results) -> dict[str, str]:
+    """A DEM claim at a pipeline-check level: not evidence either way."""
+    return _row(cid, claim, f"DEM at the {results.get('fidelity')} level only", "not tested",
+                "the smoke level is a pipeline check (small tile, soft contacts, flow not yet steady); "
+                "run `harness validate --fidelity quick` or higher")
+
+
 def claim_existence_full(results: Results) -> dict[str, str]:
     claim = ("Full EKT has steady solutions for e_n = 0.5 at 24°, 26°, 28°, but for e_n = 0.7 only up "
              "to slightly above 24°.")
@@ -117,9 +124,7 @@ def claim_dem_layers(results: Results) -> dict[str, str]:
     claim = ("DEM: ν drops in conductive layers near the base and the free surface; the dense core "
              "ν > 0.5 obeys p = f1 T; near the base (z < 3d) p/(ρ_p T) departs from f1.")
     if _pipeline_level(results):
-        return _row("3", claim, f"DEM at the {results.get('fidelity')} level only", "not tested",
-                    "the smoke level is a pipeline check (small tile, soft contacts, flow not yet steady); "
-                    "run `harness validate --fidelity quick` or higher")
+        return _pipeline_row("3", claim, results)
     ev, checks = [], []
     for sid, s, d in _dem_profiles(results):
         pr = d["profile"]
@@ -149,9 +154,7 @@ def claim_scale_dependency(results: Results) -> dict[str, str]:
     claim = ("Coarse-graining with w = 1d leaves a scale dependency; w = 0.1d removes it for T; the "
              "correction σ^k′ = σ^k − ρ γ̇² w²/3 (eq. 17) was applied.")
     if _pipeline_level(results):
-        return _row("4", claim, f"DEM at the {results.get('fidelity')} level only", "not tested",
-                    "the smoke level is a pipeline check (small tile, soft contacts, flow not yet steady); "
-                    "run `harness validate --fidelity quick` or higher")
+        return _pipeline_row("4", claim, results)
     ev, flags = [], []
     for sid, s, d in _dem_profiles(results):
         t1, t01, t1c = d.get("T_core_w1"), d.get("T_core_w01"), d.get("T_core_w1_corrected")
@@ -170,9 +173,7 @@ def claim_wall_friction(results: Results) -> dict[str, str]:
     claim = ("Sidewalls: spanwise-averaged s/p is linear in z in the core, s/p = tan θ − (μ_w/l_y)(h−z), "
              "with μ_w ≈ 0.15 independent of e_n and θ.")
     if _pipeline_level(results):
-        return _row("5", claim, f"DEM at the {results.get('fidelity')} level only", "not tested",
-                    "the smoke level is a pipeline check (small tile, soft contacts, flow not yet steady); "
-                    "run `harness validate --fidelity quick` or higher")
+        return _pipeline_row("5", claim, results)
     fits = results.get("wall_fits", [])
     if not fits:
         return _row("5", claim, "no sidewall DEM run", "not tested", "no DEM profile with sidewalls")
@@ -188,9 +189,7 @@ def claim_dem_range(results: Results) -> dict[str, str]:
     claim = ("DEM steady flows exist for roughly 21°–29° without sidewalls; intermittent oscillations of "
              "kinetic energy and height with sidewalls for e_n ≥ 0.6 at 24°.")
     if _pipeline_level(results):
-        return _row("6", claim, f"DEM at the {results.get('fidelity')} level only", "not tested",
-                    "the smoke level is a pipeline check (small tile, soft contacts, flow not yet steady); "
-                    "run `harness validate --fidelity quick` or higher")
+        return _pipeline_row("6", claim, results)
     verdicts = [(s["scenario"], (s.get("dem") or {}).get("status")) for s in results.get("scenarios", {}).values()]
     # Only runs that reached a verdict are evidence; "not_run" and "failed" are not.
     verdicts = [(sc, v) for sc, v in verdicts if v in ("ok", "not_steady") and not sc["sidewalls"]]

@@ -11,6 +11,7 @@ recomputed. A stage that raises is recorded as "failed" with its message; the ot
 
 from __future__ import annotations
 
+import json
 import math
 import sys
 import time
@@ -30,7 +31,6 @@ from . import compare
 from .cache import Cache, code_hash, stage_key
 
 CONTINUUM_CODE = ("continuum",)
-DEM_CODE = ("harness/dem", "yade_scripts", "harness/scenarios.py")
 CG_CODE = ("harness/coarse_grain.py", "harness/cg", "harness/snapshot.py")
 #: The paper's DEM-measured base values for e_n = 0.7, θ = 26° (Fig. 8).
 PAPER_MEASURED_BASE = {"u_b": 2.26, "Q_b": -0.13}
@@ -111,7 +111,7 @@ def solve_route(cache: Cache, sid: str, stage: str, route: str, model: EKTModel,
             out["cached"] = True
             return out
     if cache_only:
-        return {"status": "not_run", "message": "no cached result", "profile": None}
+        return {"status": "not_run", "message": "no cached result (run `harness validate` for this scenario)", "profile": None}
     t0 = time.perf_counter()
     res: SolveResult = route_registry.solve(route, model, **options)
     summ = res.summary()
@@ -125,29 +125,42 @@ def solve_route(cache: Cache, sid: str, stage: str, route: str, model: EKTModel,
     return out
 
 
-def continuum_for_scenario(cache: Cache, sid: str, model: EKTModel, cfg: ValidateConfig) -> dict[str, dict[str, Any]]:
+def continuum_for_scenario(cache: Cache, sid: str, model: EKTModel, cfg: ValidateConfig,
+                           cache_only: bool = False) -> dict[str, dict[str, Any]]:
     out = {}
     for route in cfg.routes:
         opts = dict(cfg.route_options.get(route, {}))
-        out[route] = _guard(route, sid, lambda: solve_route(cache, sid, route, route, model, opts, cfg.force, cfg.log), cfg.log)
+        out[route] = _guard(route, sid, lambda: solve_route(cache, sid, route, route, model, opts, cfg.force, cfg.log,
+                                                            cache_only), cfg.log)
     return out
 
 
-def measured_base(cache: Cache, template: EKTModel, cfg: ValidateConfig, u_b: float, Q_b: float) -> dict[str, Any]:
-    """Paper Fig. 8: the BVP with DEM-measured base values at e_n = 0.7, θ = 26° (and 28°)."""
+def measured_base(cache: Cache, template: EKTModel, cfg: ValidateConfig, u_b: float, Q_b: float,
+                  cache_only: bool = False) -> dict[str, Any]:
+    """Paper Fig. 8: the BVP with DEM-measured base values at e_n = 0.7, θ = 26° (and 28°).
+
+    ``cache_only``: read what is cached; an angle without an entry is left out.
+    """
     out: dict[str, Any] = {"u_b": u_b, "Q_b": Q_b}
     if "bvp" not in cfg.routes:
         return out
     for th in (26.0, 28.0):
         m = template.with_(theta_deg=th, base="measured", u_b_measured=u_b, Q_b_measured=Q_b)
         stage = f"bvp_measured_base_th{th:g}"
-        out[f"{th:g}"] = _guard(stage, "measured-base", lambda: solve_route(
-            cache, "measured-base", stage, "bvp", m, dict(cfg.route_options.get("bvp", {})), cfg.force, cfg.log), cfg.log)
+        r = _guard(stage, "measured-base", lambda: solve_route(
+            cache, "measured-base", stage, "bvp", m, dict(cfg.route_options.get("bvp", {})), cfg.force, cfg.log,
+            cache_only), cfg.log)
+        if r.get("status") != "not_run":
+            out[f"{th:g}"] = r
     return out
 
 
-def existence_map(cache: Cache, cfg: ValidateConfig, sidewalls: bool = False) -> list[dict[str, Any]]:
-    """θ_max(e_n) per route by continuation in θ (`continuum.continuation.theta_max`), cached."""
+def existence_map(cache: Cache, cfg: ValidateConfig, sidewalls: bool = False,
+                  cache_only: bool = False) -> list[dict[str, Any]]:
+    """θ_max(e_n) per route by continuation in θ (`continuum.continuation.theta_max`), cached.
+
+    ``cache_only``: the cached rows only (a missing (route, e_n) is left out).
+    """
     rows = []
     try:
         from continuum import continuation
@@ -159,9 +172,11 @@ def existence_map(cache: Cache, cfg: ValidateConfig, sidewalls: bool = False) ->
             model = EKTModel(en=en, theta_deg=24.0, sidewalls=sidewalls)  # θ_start: the paper's lowest angle
             key = stage_key(route=route, model=model.to_dict(), code=code_hash(*CONTINUUM_CODE), kind="theta_max")
             stage = f"theta_max_{route}_en{en:g}" + ("_walls" if sidewalls else "")
-            hit = None if cfg.force else cache.get("existence", stage, key)
+            hit = None if cfg.force and not cache_only else cache.get("existence", stage, key)
             if hit is not None:
                 rows.append(dict(hit["payload"]))
+                continue
+            if cache_only:
                 continue
 
             def run() -> dict[str, Any]:
@@ -195,17 +210,32 @@ def _theta_max_algebraic(model: EKTModel) -> dict[str, Any]:
 
 
 # ---------------------------------------------------------------- DEM stage
+#: Provenance fields that identify a DEM run (not ``code_version``: it changes with every commit).
+RUN_IDENTITY = ("effective_scenario_sha256", "script_sha256", "contact", "engine", "engine_version", "seeds",
+                "steps", "t_end", "status")
+
+
+def _run_identity(sc, cfg: ValidateConfig) -> dict[str, Any] | None:
+    """What identifies the finished run of ``sc`` behind a DEM stage entry (None before it exists)."""
+    try:
+        from harness.dem import result_dir
+    except ImportError:
+        return None
+    try:
+        prov = json.loads((result_dir(sc.id, cfg.fidelity, cfg.dem_root, cfg.engine) / "provenance.json").read_text())
+    except (OSError, ValueError):
+        return None
+    return {k: prov.get(k) for k in RUN_IDENTITY}
+
+
 def _dem_key(sc, cfg: ValidateConfig) -> str:
-    return stage_key(scenario=sc.digest(), fidelity=cfg.fidelity,
-                     engine=cfg.engine, dem_code=code_hash(*DEM_CODE), cg_code=code_hash(*CG_CODE))
+    """Key of a DEM stage: the run it coarse-grains (from its provenance) and the CG code.
 
-
-def _dem_run_task(sc, cfg: ValidateConfig) -> dict[str, Any]:
-    """Run (or resume) the DEM of one scenario; returns the run's status object."""
-    from harness import dem
-
-    r = dem.run_scenario(sc, cfg.fidelity, root=str(cfg.dem_root), resume=True, progress=False)
-    return dict(vars(r)) if not isinstance(r, dict) else r
+    Keyed on the run rather than on the DEM package's source, so a change in how an engine is
+    launched does not discard profiles of runs that are still what they were.
+    """
+    return stage_key(scenario=sc.digest(), fidelity=cfg.fidelity, engine=cfg.engine, run=_run_identity(sc, cfg),
+                     cg_code=code_hash(*CG_CODE))
 
 
 def _particles_at_level(sc, fidelity: str) -> int | None:
@@ -489,10 +519,7 @@ def run_validate(ids: list[str] | None, cfg: ValidateConfig, cache_only: bool = 
             if fit and math.isfinite(fit["mu_w"]) and fit["mu_w"] > 0:
                 model = model.with_(mu_w=float(fit["mu_w"]))  # μ_w measured in the DEM, used back in EKT
         entry["model"] = model.to_dict()
-        if compute:
-            entry["routes"] = continuum_for_scenario(cache, sc.id, model, cfg)
-        else:
-            entry["routes"] = {r: _cached_route(cache, sc.id, r, model, cfg) for r in cfg.routes}
+        entry["routes"] = continuum_for_scenario(cache, sc.id, model, cfg, cache_only=not compute)
         if entry["dem"].get("profile") is not None:
             dem_prof = entry["dem"]["profile"]
             entry["errors"] = {r: compare.region_errors(dem_prof, v["profile"]) for r, v in entry["routes"].items()
@@ -505,10 +532,9 @@ def run_validate(ids: list[str] | None, cfg: ValidateConfig, cache_only: bool = 
     glob = (not cache_only) and not ids
     # Paper Fig. 8: measured base values (the paper's, and ours where the DEM ran e_n = 0.7, θ = 26°).
     tmpl = EKTModel(en=0.7, theta_deg=26.0)
-    results["measured_base"] = (measured_base(cache, tmpl, cfg, **PAPER_MEASURED_BASE) if glob
-                                else _cached_measured(cache, tmpl, cfg))
+    results["measured_base"] = measured_base(cache, tmpl, cfg, **PAPER_MEASURED_BASE, cache_only=not glob)
     if cfg.existence:
-        results["existence"] = existence_map(cache, cfg) if glob else _cached_existence(cache, cfg)
+        results["existence"] = existence_map(cache, cfg, cache_only=not glob)
     results["cost"] = []
     if cfg.cost:
         case_model, case = _cost_case(results, everything)
@@ -521,43 +547,6 @@ def run_validate(ids: list[str] | None, cfg: ValidateConfig, cache_only: bool = 
             levels = [cfg.fidelity]
         results["cost"] += dem_cost_rows(cache, everything, levels, cfg)
     return results
-
-
-def _cached_route(cache: Cache, sid: str, route: str, model: EKTModel, cfg: ValidateConfig) -> dict[str, Any]:
-    opts = dict(cfg.route_options.get(route, {}))
-    key = stage_key(route=route, model=model.to_dict(), options=opts, code=code_hash(*CONTINUUM_CODE))
-    hit = cache.get(sid, route, key)
-    if hit is None:
-        return {"status": "not_run", "message": "no cached result (run `harness validate` for this scenario)", "profile": None}
-    out = dict(hit["payload"])
-    out["profile"] = _read_profile(cache.dir(sid, route))
-    return out
-
-
-def _cached_measured(cache: Cache, tmpl: EKTModel, cfg: ValidateConfig) -> dict[str, Any]:
-    out: dict[str, Any] = dict(PAPER_MEASURED_BASE)
-    for th in (26.0, 28.0):
-        m = tmpl.with_(theta_deg=th, base="measured", u_b_measured=PAPER_MEASURED_BASE["u_b"], Q_b_measured=PAPER_MEASURED_BASE["Q_b"])
-        stage = f"bvp_measured_base_th{th:g}"
-        key = stage_key(route="bvp", model=m.to_dict(), options=dict(cfg.route_options.get("bvp", {})), code=code_hash(*CONTINUUM_CODE))
-        hit = cache.get("measured-base", stage, key)
-        if hit is not None:
-            r = dict(hit["payload"])
-            r["profile"] = _read_profile(cache.dir("measured-base", stage))
-            out[f"{th:g}"] = r
-    return out
-
-
-def _cached_existence(cache: Cache, cfg: ValidateConfig) -> list[dict[str, Any]]:
-    rows = []
-    for route in cfg.routes:
-        for en in cfg.existence_en:
-            model = EKTModel(en=en, theta_deg=24.0)
-            key = stage_key(route=route, model=model.to_dict(), code=code_hash(*CONTINUUM_CODE), kind="theta_max")
-            hit = cache.get("existence", f"theta_max_{route}_en{en:g}", key)
-            if hit is not None:
-                rows.append(dict(hit["payload"]))
-    return rows
 
 
 #: Continuum cost-sweep case when no paper scenario has a steady BVP solution: e_n = 0.5, θ = 24°

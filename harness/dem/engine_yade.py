@@ -11,29 +11,19 @@ The lifecycle (`harness.dem.lifecycle`) only uses the small interface of `Engine
 
 from __future__ import annotations
 
-import ctypes
 import json
 import os
-import queue
-import re
-import signal
-import subprocess
-import threading
-import time
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Callable
 
 from yade_scripts.generate import generate, script_digest
-from .engine_base import ExternalEngine
+from .engine_base import ExternalEngine, run_streaming
 
 INSTALL_HINT = (
     "yade is not on PATH: install it with `sudo apt-get install yade` (Debian/Ubuntu; ~1.5 GB), "
     "or run ./scripts/setup, or set EKT_YADE=/path/to/yade"
 )
-
-_PROGRESS = re.compile(r"EKT-PROGRESS t=(\S+) iter=(\d+) sps=(\S+) KE=(\S+) h=(\S+) u=(\S+)")
-
 
 @dataclass
 class SegmentResult:
@@ -43,14 +33,6 @@ class SegmentResult:
     status: dict = field(default_factory=dict)
     returncode: int | None = None
     wall_s: float = 0.0
-
-
-def _die_with_parent() -> None:  # pragma: no cover - runs in the child
-    """Ask Linux to SIGKILL the YADE child when the harness dies (a killed run leaves no orphan)."""
-    try:
-        ctypes.CDLL("libc.so.6").prctl(1, signal.SIGKILL)  # PR_SET_PDEATHSIG
-    except Exception:
-        pass
 
 
 class YadeEngine(ExternalEngine):
@@ -85,47 +67,8 @@ class YadeEngine(ExternalEngine):
         if status_path.exists():
             status_path.unlink()
         cmd = [exe, "-n", f"-j{self.threads}", "-x", str(Path(script).resolve()), str(ctl_path.resolve())]
-        t0 = time.monotonic()
-        with open(log_path, "a") as log:
-            log.write(f"\n=== segment {control.get('segment')}: {' '.join(cmd)}\n")
-            log.flush()
-            proc = subprocess.Popen(cmd, cwd=workdir, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
-                                    text=True, bufsize=1, preexec_fn=_die_with_parent)
-            lines: queue.Queue = queue.Queue()
-
-            def reader() -> None:
-                for line in proc.stdout:  # type: ignore[union-attr]
-                    lines.put(line)
-                lines.put(None)
-
-            th = threading.Thread(target=reader, daemon=True)
-            th.start()
-            timed_out = False
-            while True:
-                remaining = None if timeout_s is None else timeout_s - (time.monotonic() - t0)
-                if remaining is not None and remaining <= 0:
-                    timed_out = True
-                    proc.kill()
-                    break
-                try:
-                    line = lines.get(timeout=0.5 if remaining is None else min(0.5, remaining))
-                except queue.Empty:
-                    continue
-                if line is None:
-                    break
-                log.write(line)
-                m = _PROGRESS.search(line)
-                if m and on_progress:
-                    on_progress(dict(t=float(m.group(1)), iter=int(m.group(2)), sps=float(m.group(3)),
-                                     KE=float(m.group(4)), h=float(m.group(5)), u=float(m.group(6))))
-            rc = proc.wait()
-            th.join(timeout=5)
-            while not lines.empty():
-                line = lines.get()
-                if line:
-                    log.write(line)
-            wall = time.monotonic() - t0
-            log.write(f"=== segment {control.get('segment')} exit code {rc}, {wall:.1f} s\n")
+        rc, wall, timed_out = run_streaming(cmd, workdir, log_path, str(control.get("segment")), timeout_s,
+                                            on_progress)
         if timed_out:
             return SegmentResult(False, "timeout", f"YADE segment killed after the {timeout_s:g} s timeout",
                                  returncode=rc, wall_s=wall)

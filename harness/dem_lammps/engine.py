@@ -18,19 +18,12 @@ running as root). ``EKT_LAMMPS`` overrides the executable.
 
 from __future__ import annotations
 
-import ctypes
 import hashlib
 import io
 import json
 import os
-import queue
-import re
 import shutil
-import signal
-import subprocess
 import tarfile
-import threading
-import time
 from pathlib import Path
 from typing import Callable
 
@@ -38,7 +31,7 @@ from harness.dem.engine_yade import SegmentResult
 from harness.scenarios import Scenario
 
 from . import dump, inputs
-from harness.dem.engine_base import ExternalEngine
+from harness.dem.engine_base import ExternalEngine, run_streaming
 
 INSTALL_HINT = (
     "lmp (LAMMPS) is not on PATH: install it with `sudo apt-get install -y lammps` (Debian/Ubuntu; "
@@ -49,14 +42,6 @@ DATA_FILE = "init.data"
 #: Per-segment LAMMPS work folder (input, log, dumps, restart) under the run directory; removed
 #: after a successful segment, kept after a failure for inspection.
 WORK_DIR = "lammps_work"
-_PROGRESS = re.compile(r"EKT-PROGRESS t=(\S+) iter=(\d+) sps=(\S+) KE=(\S+) h=(\S+) u=(\S+)")
-
-
-def _die_with_parent() -> None:  # pragma: no cover - runs in the child
-    try:
-        ctypes.CDLL("libc.so.6").prctl(1, signal.SIGKILL)  # PR_SET_PDEATHSIG: no orphan if we die
-    except Exception:
-        pass
 
 
 def _atomic_bytes(path: Path, data: bytes) -> None:
@@ -178,7 +163,7 @@ class LammpsEngine(ExternalEngine):
         inp = seg / "in.segment"
         inp.write_text(inputs.segment_input(sc, lc, control, paths, t0=t0, step0=step0))
         cmd = self.command(inp, seg / "lammps.log")
-        rc, wall, timed_out = _run(cmd, seg, log_path, name, timeout_s, on_progress)
+        rc, wall, timed_out = run_streaming(cmd, seg, log_path, name, timeout_s, on_progress, own_session=True)
         if timed_out:
             return SegmentResult(False, "timeout", f"LAMMPS segment killed after the {timeout_s:g} s timeout",
                                  returncode=rc, wall_s=wall)
@@ -247,50 +232,3 @@ def _errors(log: Path) -> str:
     return " | ".join(err[-2:] or lines[-3:])
 
 
-def _run(cmd: list[str], cwd: Path, log_path: Path, name: str, timeout_s: float | None,
-         on_progress: Callable[[dict], None] | None) -> tuple[int, float, bool]:
-    """Run ``cmd``, stream stdout into ``log_path``, parse progress lines; kill on timeout."""
-    t0 = time.monotonic()
-    with open(log_path, "a") as log:
-        log.write(f"\n=== segment {name}: {' '.join(cmd)}\n")
-        log.flush()
-        proc = subprocess.Popen(cmd, cwd=cwd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, bufsize=1,
-                                preexec_fn=_die_with_parent, start_new_session=True)
-        lines: queue.Queue = queue.Queue()
-
-        def reader() -> None:
-            for line in proc.stdout:  # type: ignore[union-attr]
-                lines.put(line)
-            lines.put(None)
-
-        th = threading.Thread(target=reader, daemon=True)
-        th.start()
-        timed_out = False
-        while True:
-            remaining = None if timeout_s is None else timeout_s - (time.monotonic() - t0)
-            if remaining is not None and remaining <= 0:
-                timed_out = True
-                try:
-                    os.killpg(proc.pid, signal.SIGKILL)  # mpirun and its ranks: our own session only
-                except ProcessLookupError:
-                    pass
-                break
-            try:
-                line = lines.get(timeout=0.5 if remaining is None else max(0.01, min(0.5, remaining)))
-            except queue.Empty:
-                continue
-            if line is None:
-                break
-            log.write(line)
-            m = _PROGRESS.search(line)
-            if m and on_progress:
-                try:
-                    on_progress(dict(t=float(m.group(1)), iter=int(m.group(2)), sps=float(m.group(3)),
-                                     KE=float(m.group(4)), h=float(m.group(5)), u=float(m.group(6))))
-                except ValueError:
-                    pass
-        rc = proc.wait()
-        th.join(timeout=5)
-        wall = time.monotonic() - t0
-        log.write(f"=== segment {name} exit code {rc}, {wall:.1f} s\n")
-    return rc, wall, timed_out

@@ -118,10 +118,19 @@ def test_killed_sweep_resumes_without_redoing_finished_work(sweep):
     env = dict(os.environ, OPENBLAS_NUM_THREADS="1")
     proc = subprocess.Popen(_args(tmp, A, B), stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, env=env,
                             start_new_session=True)
-    ck = tmp / "runs" / "yade" / B / "smoke" / "checkpoints"
+    state_path = tmp / "runs" / "yade" / B / "smoke" / "state.json"
+
+    def has_committed_checkpoint() -> bool:
+        # A checkpoint file alone is not resumable until state.json records it (and its sha256);
+        # killing in between legitimately restarts from scratch, so wait for the recorded one.
+        try:
+            return json.loads(state_path.read_text()).get("checkpoint") is not None
+        except (OSError, ValueError):
+            return False
+
     deadline = time.time() + 600
-    while time.time() < deadline and not (ck.exists() and any(ck.iterdir())):
-        time.sleep(1)
+    while time.time() < deadline and not has_committed_checkpoint():
+        time.sleep(0.5)
     os.killpg(proc.pid, signal.SIGKILL)  # kill the whole sweep, YADE included, mid-run of B
     proc.wait()
     summary = _run(tmp, A, B)

@@ -112,6 +112,29 @@ def test_smoke_chute_flows_and_snapshots_coarse_grain(smoke_run):
 
 
 @lammps
+def test_every_flowing_segment_end_is_checked_for_layering(smoke_run, tmp_path):
+    """The lifecycle records the layering of each end state LAMMPS wrote, and the record is what
+    the post-hoc path (the last checkpoint, read by lmp again) gives: the heights come from the
+    engine's own restart file, not from the lifecycle's bookkeeping."""
+    from harness.dem import order
+    from harness.dem.lammps import LammpsEngine
+
+    root, r = smoke_run
+    run = root / "lammps" / "en0.5-th26" / "smoke"
+    st = json.loads((run / "state.json").read_text())
+    n_flow = sum(1 for s in st["segments"] if s["phase"] != "settle")
+    assert len(st["order"]) == n_flow and r.layering == st["order"][-1]
+    t, z = LammpsEngine().checkpoint_heights(run / st["checkpoint"], tmp_path)
+    assert t == pytest.approx(st["t"])
+    n_flowing = json.loads((run / "provenance.json").read_text())["effective_scenario"]["n_flowing"]
+    assert z.size == n_flowing  # every flowing sphere, none of the glued base
+    again = order.layering(z)
+    assert again.psi == pytest.approx(r.layering["psi"], abs=1e-5)  # dumps carry 6 decimals
+    assert again.n_core == r.layering["n_core"]
+    assert r.status != "ordered"  # a smoke chute at 26 deg is a disordered flow
+
+
+@lammps
 def test_killed_run_resumes_to_the_same_state(smoke_run, tmp_path):
     """A run stopped by its wall-clock limit resumes from its checkpoint (restart + clock in a
     tar): serial LAMMPS is deterministic and the restart keeps the shear history, so the resumed

@@ -326,6 +326,10 @@ def test_default_relative_root_and_a_start_up_retry(tmp_path, monkeypatch):
     assert (d / "energy.csv").exists() and res.steps > 0
     prov = json.loads((d / "provenance.json").read_text())
     assert [r["segment"] for r in prov["segment_retries"]] == ["seg_0001"]
+    # the generated script wrote every flowing segment's end-state heights (layering check)
+    flowing = [g for g in prov["segments"] if g["phase"] != "settle"]
+    assert len(prov["layering"]) == len(flowing) > 0
+    assert all(0.0 <= rec["psi"] <= 1.0 and not rec["ordered"] for rec in prov["layering"])
 
 
 def test_a_script_error_is_not_retried_and_shown(tmp_path):

@@ -48,6 +48,9 @@ RUN_IDENTITY = ("effective_scenario_sha256", "script_sha256", "contact", "engine
                 "steps", "t_end", "status")
 #: The entry point of the coarse-graining this module runs (its code is part of the key).
 CG_MODULE = "harness.coarse_grain"
+#: Run statuses an entry is made of: steady or not, the profiles are evidence; an ``ordered`` run
+#: (crystallized, stopped before averaging) keeps its records, series and end state, no profiles.
+EXPORTABLE = ("ok", "not_steady", "ordered")
 #: Checkpoints larger than this are not committed (the data set is meant to stay small).
 MAX_CHECKPOINT_BYTES = 4_000_000
 
@@ -73,6 +76,51 @@ def entry_dir(results_root: str | Path, fidelity: str, engine: str, scenario: st
 
 def snapshots(run_dir: str | Path) -> list[Path]:
     return sorted((Path(run_dir) / "snapshots").glob("*.npz"))
+
+
+#: Entry file of the run's layering history (`layering_history`).
+LAYERING_FILE = "layering.csv"
+
+
+def layering_history(run_dir: str | Path, engine: str) -> pd.DataFrame:
+    """ψ_z (`harness.dem.order`) of every kept checkpoint and every snapshot of a run, by time.
+
+    Checkpoints are read back by the engine when it can (LAMMPS: ``checkpoint_heights``), so a
+    run checked only from some time on (or never, before the check existed) still shows when it
+    crystallized. Columns: source (checkpoint | snapshot), t, psi, spacing, n_core, ordered."""
+    import tempfile as _tmp
+
+    from harness.dem import order
+    from harness.snapshot import load_snapshot
+
+    run_dir = Path(run_dir)
+    rows = []
+    eng = None
+    if engine == "lammps":
+        from harness.dem.lammps import LammpsEngine
+
+        eng = LammpsEngine()
+    if eng is not None and eng.available():
+        with _tmp.TemporaryDirectory() as w:
+            for ck in sorted((run_dir / "checkpoints").glob("ckpt_*")):
+                try:
+                    t, z = eng.checkpoint_heights(ck, Path(w))
+                except (ValueError, OSError):
+                    continue
+                rows.append(dict(source="checkpoint", t=t, **_lay_row(order.layering(z))))
+    for sp in snapshots(run_dir):
+        try:
+            s = load_snapshot(sp)
+        except ValueError:
+            continue
+        rows.append(dict(source="snapshot", t=float(s.time), **_lay_row(order.layering(s.pos[~s.fixed, 2]))))
+    cols = ["source", "t", "psi", "spacing", "n_core", "ordered"]
+    return pd.DataFrame(rows, columns=cols).sort_values("t", kind="stable").reset_index(drop=True)
+
+
+def _lay_row(lay) -> dict:
+    d = lay.to_dict()
+    return {k: d[k] for k in ("psi", "spacing", "n_core", "ordered")}
 
 
 def coarse_grain_run(run_dir: str | Path, sidewalls: bool, lz: float) -> dict[str, pd.DataFrame]:
@@ -154,9 +202,9 @@ def export_run(run_dir: str | Path, dest: str | Path = RESULTS_DIR, log: Callabl
         status = json.loads((run_dir / "status.json").read_text())
     except (OSError, ValueError) as exc:
         raise ValueError(f"RUN_DIR {run_dir}: not a finished DEM run (provenance.json/status.json: {exc})") from None
-    if status.get("status") not in ("ok", "not_steady"):
-        raise ValueError(f"RUN_DIR {run_dir}: status {status.get('status')!r}; only 'ok' or 'not_steady' runs "
-                         "have profiles to export")
+    if status.get("status") not in EXPORTABLE:
+        raise ValueError(f"RUN_DIR {run_dir}: status {status.get('status')!r}; only {' or '.join(EXPORTABLE)} runs "
+                         "are exported")
     eff = prov.get("effective_scenario") or {}
     sid, engine = prov.get("scenario") or status.get("scenario"), prov.get("engine", "yade")
     fid = (prov.get("fidelity") or {}).get("name") or status.get("fidelity")
@@ -166,15 +214,24 @@ def export_run(run_dir: str | Path, dest: str | Path = RESULTS_DIR, log: Callabl
     final.parent.mkdir(parents=True, exist_ok=True)
     stage = Path(tempfile.mkdtemp(dir=final.parent, prefix=f".{sid}.export."))
     try:
-        log(f"dem-export {engine}/{sid}/{fid}: coarse-graining {len(snapshots(run_dir))} snapshots at w = 1, 1 (eq. 17), 0.1")
-        profiles = coarse_grain_run(run_dir, bool(eff.get("sidewalls", False)), float(eff.get("lz", 60.0)))
-        names = write_profiles(stage, profiles)
+        names = []
+        if snapshots(run_dir):
+            log(f"dem-export {engine}/{sid}/{fid}: coarse-graining {len(snapshots(run_dir))} snapshots at w = 1, "
+                "1 (eq. 17), 0.1")
+            profiles = coarse_grain_run(run_dir, bool(eff.get("sidewalls", False)), float(eff.get("lz", 60.0)))
+            names = write_profiles(stage, profiles)
+        elif status.get("status") != "ordered":
+            raise ValueError(f"RUN_DIR {run_dir}: no snapshots to coarse-grain")
+        lay = layering_history(run_dir, engine)
+        if len(lay):
+            atomic_write_text(stage / LAYERING_FILE, lay.to_csv(index=False, float_format="%.6g"))
+            names.append(LAYERING_FILE)
         for f in ("provenance.json", "status.json", "energy.csv"):
             if (run_dir / f).exists():
                 shutil.copyfile(run_dir / f, stage / f)
                 names.append(f)
         verdicts = {k: prov.get(k, status.get(k)) for k in ("status", "message", "failure", "steady_state", "core",
-                                                             "t_steady", "t_averaged")}
+                                                             "t_steady", "t_averaged", "layering", "t_ordered")}
         atomic_write_text(stage / "verdicts.json", json.dumps(verdicts, indent=2, default=str) + "\n")
         names.append("verdicts.json")
         ck = _last_checkpoint(run_dir)

@@ -118,7 +118,9 @@ def committed(sc, cfg: ValidateConfig) -> dict[str, Any] | None:
     if e.cg_code and e.cg_code != dem_dataset.cg_code():  # profiles stay valid evidence; say which CG made them
         out["source"] = "committed (coarse-grained by an earlier CG version)"
     if e.legacy or "w1" not in e.profiles:
-        out["profile_note"] = "committed entry without profiles (legacy layout)"
+        out["profile_note"] = ("committed entry without profiles: the flow crystallized, not averaged"
+                               if e.status.get("status") == "ordered" else
+                               "committed entry without profiles (legacy layout)")
         return _with_profiles(out, {})
     out.update(dem_numbers(e.profiles))
     out["energy_csv"] = str(e.path / "energy.csv") if (e.path / "energy.csv").exists() else None

@@ -22,8 +22,10 @@ def register(sub) -> None:
         "error (automated blocking) of the core nu, u, T reaches the level's tolerance or its time cap. "
         "Before starting it prints each run's predicted cost from committed measured rates. Results: RUNS/<engine>/<id>/<fidelity>/. A killed run resumes when "
         "run again. --json ends with one JSON object per scenario (a list for several) with status "
-        "('ok' | 'not_steady' | 'failed' | 'invalid_input'), result_dir, steps, wall_s, steps_per_s, "
-        "t_steady, t_averaged, message.",
+        "('ok' | 'not_steady' | 'failed' | 'invalid_input' | 'ordered'), result_dir, steps, wall_s, steps_per_s, "
+        "t_steady, t_averaged, message, layering. After every segment past the settling the end state's "
+        "layering order psi_z (harness.dem.order) is checked: a flow that crystallized into sliding layers "
+        "(psi_z >= 0.5 at two consecutive checks) stops as 'ordered' instead of being averaged.",
     )
     p.add_argument("scenario", nargs="*", help="scenario ids (or .toml paths)")
     p.add_argument("--all", action="store_true", help="every scenario in validation/scenarios")

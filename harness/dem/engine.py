@@ -147,6 +147,24 @@ def die_with_parent() -> None:  # pragma: no cover - runs in the child
         pass
 
 
+def keep_niceness(pid: int) -> None:
+    """Give a child started in its own session this process's niceness again.
+
+    Under Linux's scheduler autogroups (``/proc/sys/kernel/sched_autogroup_enabled``) a new
+    session is a new group, ranked against the others by the group's own nice value (0), so a
+    ``nice -n 19 harness run`` would compete as an equal; writing the niceness to the child's
+    ``/proc/<pid>/autogroup`` restores what the user asked for. Best effort: elsewhere a no-op.
+    """
+    n = os.nice(0)
+    if n <= 0:
+        return
+    try:
+        with open(f"/proc/{pid}/autogroup", "w") as fh:
+            fh.write(str(n))
+    except OSError:
+        pass
+
+
 def run_streaming(cmd: list[str], cwd: Path, log_path: Path, name: str, timeout_s: float | None,
                   on_progress: Callable[[dict], None] | None, own_session: bool = False) -> tuple[int, float, bool]:
     """Run one engine segment: stream its output into ``log_path``, report progress lines, kill on timeout.
@@ -160,6 +178,8 @@ def run_streaming(cmd: list[str], cwd: Path, log_path: Path, name: str, timeout_
         log.flush()
         proc = subprocess.Popen(cmd, cwd=cwd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, bufsize=1,
                                 preexec_fn=die_with_parent, start_new_session=own_session)
+        if own_session:
+            keep_niceness(proc.pid)
         lines: queue.Queue = queue.Queue()
 
         def reader() -> None:

@@ -36,11 +36,13 @@ import numpy as np
 from continuum.fileio import atomic_write_json, atomic_write_text, git_revision, json_clean
 
 from . import fidelity as fid_mod
-from . import profiles, steady
+from . import order, profiles, steady
 from .contact import ContactParameters
 from .engine import Engine
 
-STATUSES = ("ok", "not_steady", "failed", "invalid_input")
+#: ``ordered``: the flow crystallized into sliding layers (`harness.dem.order`); the run stops there,
+#: since the state is outside what a disordered-flow theory describes.
+STATUSES = ("ok", "not_steady", "failed", "invalid_input", "ordered")
 STATE_VERSION = 1
 #: A segment that fails before its first step for a reason outside the input (failure "startup",
 #: e.g. an MPI start-up error) is run again from the same checkpoint at most this many times.
@@ -66,6 +68,9 @@ class RunResult:
     failure: str | None = None
     n_snapshots: int = 0
     core: dict = field(default_factory=dict)
+    #: the last layering check (`harness.dem.order.Layering.to_dict`, plus ``t``) and, when the
+    #: run is ordered, ``t_ordered``: from when its checks stayed above the threshold
+    layering: dict = field(default_factory=dict)
 
     def __post_init__(self) -> None:
         if self.status not in STATUSES:
@@ -337,6 +342,8 @@ class _Run:
             c["load"] = str((self.dir / st["checkpoint"]).resolve())
             c["reset_contacts"] = bool(st.get("reset_contacts"))
         t = st["t"]
+        if st["phase"] != "settle":
+            c["end_z"] = str((self.segdir / f"{name}.end_z.npy").resolve())
         if st["phase"] == "settle":
             c.update(theta_deg=0.0, t_end=min(fid.settle_t_max, t + fid.segment_t), stop_ke=fid.settle_ke,
                      min_t=min(1.0, fid.settle_t_max))
@@ -411,7 +418,8 @@ class _Run:
                       snapshot_index=s.get("snapshot_index", st["snapshot_index"]), reset_contacts=False,
                       engine_version=s.get("engine_version") or s.get("yade_version", ""))
             self.write_energy(st)
-            self.advance(st, s)
+            if not self.check_order(st, ctl):
+                self.advance(st, s)
             self.save_state(st)
         return self.finish(st, st["final_status"], st["final_message"])
 
@@ -455,6 +463,29 @@ class _Run:
                               f"the time cap {fid.avg_t_max:g} with max relative SE "
                               f"{stats.get('max_core_relse', math.inf):.3g} > {fid.avg_tol:g}")
 
+    def check_order(self, st: dict, ctl: dict) -> bool:
+        """Record the layering of the segment's end state; end the run as ``ordered`` (and return
+        True) once `order.ORDERED_CHECKS` consecutive checks are ordered."""
+        path = Path(ctl["end_z"]) if ctl.get("end_z") else None
+        if path is None or not path.exists():
+            return False
+        try:
+            lay = order.layering(np.load(path), base_top=1.0 if self.eff.n_base else 0.0)
+        except (ValueError, OSError):
+            return False
+        finally:
+            path.unlink(missing_ok=True)
+        st.setdefault("order", []).append(dict(lay.to_dict(), t=st["t"]))
+        t_ord = order.ordered_since(st["order"])
+        if t_ord is None:
+            return False
+        last = st["order"][-1]
+        st.update(phase="done", final_status="ordered", t_ordered=t_ord,
+                  final_message=f"the flow crystallized into sliding layers: layering order psi_z = {last['psi']:.2f} "
+                  f">= {order.ORDERED_PSI} (layer spacing {last['spacing']:.3f} d) at every check since t = {t_ord:.4g} "
+                  f"(d/g)^1/2; stopped, not averaged (a disordered-flow theory does not describe this state)")
+        return True
+
     def core_stats(self) -> dict:
         snaps = sorted(self.snapdir.glob("snap_*.npz"))
         if len(snaps) < 4:
@@ -474,6 +505,15 @@ class _Run:
             return None
 
     # ------------------------------------------------------------ results
+    @staticmethod
+    def last_layering(st: dict) -> dict:
+        if not st.get("order"):
+            return {}
+        d = dict(st["order"][-1])
+        if st.get("t_ordered") is not None:
+            d["t_ordered"] = st["t_ordered"]
+        return d
+
     def finish(self, st: dict, status: str, message: str, failure: str | None = None) -> RunResult:
         n_snap = len(list(self.snapdir.glob("snap_*.npz"))) if self.snapdir.exists() else 0
         if self.notes:
@@ -482,7 +522,8 @@ class _Run:
         res = RunResult(status=status, result_dir=str(self.dir), steps=int(st["steps"]),
                         wall_s=float(st["wall_s"]), steps_per_s=st["steps"] / st["wall_s"] if st["wall_s"] else 0.0,
                         t_steady=st.get("t_steady"), t_averaged=t_avg, message=message, scenario=self.sc.id,
-                        fidelity=self.fid.name, failure=failure, n_snapshots=n_snap, core=st.get("core", {}))
+                        fidelity=self.fid.name, failure=failure, n_snapshots=n_snap, core=st.get("core", {}),
+                        layering=self.last_layering(st))
         prov = {
             "scenario": self.sc.id,
             "scenario_file": self.sc.source,
@@ -502,6 +543,7 @@ class _Run:
             "t_steady": st.get("t_steady"), "t_averaged": t_avg,
             "steady_state": st.get("verdict"),
             "core": st.get("core"),
+            "layering": st.get("order", []), "t_ordered": st.get("t_ordered"),
             "segments": st["segments"], "resumes": st.get("resumes", 0), "segment_retries": st.get("retries", []),
             "recovered_from_corrupt": st.get("recovered", []), "start_from": st.get("start_from"),
             "status": status, "message": message, "failure": failure,

@@ -19,9 +19,12 @@ import io
 import json
 import os
 import shutil
+import subprocess
 import tarfile
 from pathlib import Path
 from typing import Callable
+
+import numpy as np
 
 from continuum.fileio import atomic_write_bytes, atomic_write_json, atomic_write_text
 from harness.scenarios import Scenario
@@ -64,6 +67,24 @@ def read_checkpoint(path: Path, into: Path) -> tuple[Path, dict]:
     except (tarfile.TarError, KeyError, OSError, json.JSONDecodeError) as exc:
         raise ValueError(f"{path}: not a LAMMPS checkpoint of this harness ({exc})") from None
     return into / "state.restart", clock
+
+
+#: The LAMMPS input that writes the flowing spheres' heights of a restart file.
+END_Z_INPUT = ("read_restart {restart}\ngroup flowing_z type " + str(inputs.FLOWING_TYPE) + "\n"
+               "write_dump flowing_z custom {dump} id z modify sort id format float %.6f\n")
+
+
+def restart_heights(exe: str, restart: Path, workdir: Path) -> "np.ndarray":
+    """Heights z (snapshot frame, floor top at 0) of the flowing spheres in a LAMMPS restart file."""
+    workdir.mkdir(parents=True, exist_ok=True)
+    inp, out = workdir / "in.end_z", workdir / "end_z.dump"
+    inp.write_text(END_Z_INPUT.format(restart=Path(restart).resolve(), dump=out.resolve()))
+    subprocess.run([exe, "-in", str(inp), "-log", "none", "-nocite"], cwd=workdir, capture_output=True,
+                   timeout=600, check=False)
+    if not out.exists():
+        raise ValueError(f"{restart}: LAMMPS wrote no heights")
+    _, _, cols, data = dump.read_dump(out)
+    return data[:, cols.index("z")]
 
 
 class LammpsEngine(ExternalEngine):
@@ -123,6 +144,11 @@ class LammpsEngine(ExternalEngine):
         side = json.loads((Path(script).parent / SCENE_SIDECAR).read_text())
         sc = Scenario(**side["scenario"])
         return sc, inputs.LammpsContact(**side["lammps_contact"]), side
+
+    def checkpoint_heights(self, checkpoint: Path, workdir: Path) -> tuple[float, np.ndarray]:
+        """(t, heights of the flowing spheres) of one of this engine's checkpoints (post-hoc analysis)."""
+        restart, clock = read_checkpoint(Path(checkpoint), Path(workdir))
+        return float(clock["t"]), restart_heights(self.require(), restart, Path(workdir))
 
     # ---------------------------------------------------------------- one segment
     def run_segment(self, script: Path, control: dict, workdir: Path, log_path: Path,
@@ -200,6 +226,11 @@ class LammpsEngine(ExternalEngine):
             idx += len(written)
         write_checkpoint(Path(control["save"]), Path(paths["restart_out"]),
                          {"t": end["t"], "step": end["iter"], "dt": lc.dt})
+        if control.get("end_z"):  # the end state's heights, for the layering diagnostic
+            try:
+                np.save(control["end_z"], restart_heights(self.require(), Path(paths["restart_out"]), seg))
+            except (ValueError, OSError, subprocess.SubprocessError):
+                pass  # a diagnostic: the lifecycle records it as missing, the run goes on
         steps = int(end["iter"]) - step0
         stop = "t_end" if end["t"] >= float(control["t_end"]) - 1e-6 * lc.dt else (
             "ke_below" if control.get("stop_ke") is not None else "t_end")

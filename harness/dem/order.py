@@ -1,0 +1,92 @@
+"""Layering order of a DEM chute flow: has the flow crystallized into sliding layers?
+
+Units d = ρ_p = g = 1; z is measured from the floor's top (the glued spheres' tops sit at z = 1).
+
+Extended kinetic theory describes a *disordered* flow. Identical spheres in a small periodic
+cell can instead organize into flat layers that slide over each other: the flow then dissipates
+less, accelerates, and its profiles are no longer those EKT is about. The layering shows in the
+heights of the sphere centres alone. The order parameter is the largest one-dimensional
+structure factor amplitude of the centres' heights in the core,
+
+    ψ_z = max_a | ⟨exp(2πi z_j / a)⟩_j |,   a ∈ [A_MIN, A_MAX],
+
+over the spheres between ``CORE_OFFSET`` above the base tops and ``CORE_OFFSET`` below the
+free surface (its 99th height percentile), where layering next to a wall is expected in any
+flow. ψ_z is 1 for centres on planes a apart, ~(π / 4N)^½ for N uncorrelated heights (0.02
+for the ~2400 core spheres of a paper-level scene), and small for a dense disordered flow.
+`ORDERED_PSI` separates the two; `ordered_since` says from when a run's series stayed above it.
+"""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass
+
+import numpy as np
+
+#: Range of layer spacings searched (d). Close-packed planes are 0.816 d apart, square layers
+#: 1 d; sheared layers sit in between (0.87–0.91 d measured in the ordered LAMMPS state).
+A_MIN, A_MAX, N_A = 0.75, 1.15, 161
+#: Distance (d) kept from the base tops and from the free surface (wall-induced layering decays
+#: within ~3 d in a disordered flow).
+CORE_OFFSET = 3.0
+#: ψ_z at and above which the core is called layered. Measured (LAMMPS, e_n 0.7, θ 26°, core
+#: 4 ≤ z ≤ h₉₉ − 3): the disordered steady flow gives 0.057–0.204 over the 250 paper-level
+#: averaging snapshots (0.044–0.152 standard level, 0.056–0.292 quick); the paper-level state
+#: that crystallized at θ 24° sits at 0.77–0.91 once layered. 0.5 lies between both, clear of each.
+ORDERED_PSI = 0.5
+#: Consecutive checks above `ORDERED_PSI` before a run is called ordered (one high value may be
+#: a fluctuation; two segment ends, ~60 (d/g)^½ apart at paper level, are not).
+ORDERED_CHECKS = 2
+#: Fewer core spheres than this: no verdict (the structure factor of a handful of heights is noise).
+MIN_CORE = 50
+
+
+@dataclass(frozen=True)
+class Layering:
+    """ψ_z of one configuration, the spacing a that maximizes it, and the core it was taken over."""
+
+    psi: float
+    spacing: float
+    n_core: int
+    z_lo: float
+    z_hi: float
+
+    @property
+    def ordered(self) -> bool:
+        return self.n_core >= MIN_CORE and self.psi >= ORDERED_PSI
+
+    def to_dict(self) -> dict:
+        return dict(asdict(self), ordered=self.ordered)
+
+
+def layering(z, base_top: float = 1.0) -> Layering:
+    """ψ_z (module docstring) of the flowing spheres' centre heights ``z`` (any shape, d).
+
+    Raises ValueError for non-finite heights (a configuration that is not a state)."""
+    z = np.asarray(z, dtype=float).ravel()
+    if z.size and not np.all(np.isfinite(z)):
+        raise ValueError("z: non-finite sphere heights")
+    if z.size == 0:
+        return Layering(0.0, float("nan"), 0, float("nan"), float("nan"))
+    z_lo = base_top + CORE_OFFSET
+    z_hi = float(np.percentile(z, 99)) - CORE_OFFSET
+    core = z[(z >= z_lo) & (z <= z_hi)]
+    if core.size < MIN_CORE:
+        return Layering(0.0, float("nan"), int(core.size), z_lo, z_hi)
+    a = np.linspace(A_MIN, A_MAX, N_A)
+    amp = np.abs(np.exp(2j * np.pi * core[None, :] / a[:, None]).mean(axis=1))
+    i = int(np.argmax(amp))
+    return Layering(float(amp[i]), float(a[i]), int(core.size), z_lo, z_hi)
+
+
+def ordered_since(series: list[dict]) -> float | None:
+    """Time from which the last `ORDERED_CHECKS` (or more) entries of ``series`` (dicts with
+    ``t`` and ``ordered``, oldest first) are all ordered; None if the run is not (yet) ordered."""
+    run = 0
+    for rec in reversed(series):
+        if not rec.get("ordered"):
+            break
+        run += 1
+    if run < ORDERED_CHECKS:
+        return None
+    return float(series[len(series) - run]["t"])

@@ -263,3 +263,64 @@ def test_harness_run_prints_its_predicted_cost_first(tmp_path, capsys):
     assert rc == 1 and "timeout" in err  # stopped before its first segment
     first = err.splitlines()[0]
     assert first.startswith("[en0.7-th26/paper] predicted ") and "steps of 3680 spheres" in first
+
+
+@lammps
+@pytest.mark.yade
+@pytest.mark.skipif(shutil.which("yade") is None, reason="yade not on PATH")
+def test_yade_starts_from_a_lammps_end_state(tmp_path):
+    """The engine agreement at steady state starts YADE from LAMMPS's steady particles: the state
+    is exported from the LAMMPS restart file and imported by the generated YADE script. After
+    the first logged interval (0.05 (d/g)^1/2) YADE's clock continues LAMMPS's, and its kinetic
+    energy and flow height are those of the exported state: a freshly built YADE scene would be
+    at rest on a loose lattice (KE ~ 8 here, h several d higher). Tolerances: 25 % in KE and
+    0.2 d in h, for what one interval changes in this barely settled, collapsing flow (LAMMPS's
+    own KE falls ~ 10 % per 0.05 interval at that time)."""
+    from harness.dem.lifecycle import run_scenario
+    from harness.dem.lammps import LammpsEngine
+    from harness.dem.yade import YadeEngine
+
+    rl = run_scenario("en0.5-th26", TINY, root=tmp_path, engine=LammpsEngine(), progress=False)
+    assert rl.failure is None, rl.message
+    e_l = np.loadtxt(tmp_path / "lammps" / "en0.5-th26" / TINY.name / "energy.csv", delimiter=",", skiprows=1)
+    ry = run_scenario("en0.5-th26", TINY, root=tmp_path, engine=YadeEngine(), progress=False,
+                      start_from=("en0.5-th26", TINY.name), start_engine=LammpsEngine())
+    assert ry.status in ("ok", "not_steady", "ordered"), ry.message
+    d = tmp_path / "yade" / "en0.5-th26" / TINY.name
+    e_y = np.loadtxt(d / "energy.csv", delimiter=",", skiprows=1)
+    prov = json.loads((d / "provenance.json").read_text())
+    t_end_l = json.loads((tmp_path / "lammps" / "en0.5-th26" / TINY.name / "state.json").read_text())["t"]
+    assert prov["start_from"]["engine"] == "lammps" and prov["start_from"]["t"] == pytest.approx(t_end_l)
+    assert e_y[0, 0] == pytest.approx(t_end_l + TINY.log_dt, abs=0.01)
+    assert e_y[0, 4] > e_l[-1, 4]  # steps continue LAMMPS's count
+    # what LAMMPS exported (the state at its end time)
+    st_l = json.loads((tmp_path / "lammps" / "en0.5-th26" / TINY.name / "state.json").read_text())
+    clock = LammpsEngine().export_state(tmp_path / "lammps" / "en0.5-th26" / TINY.name / st_l["checkpoint"],
+                                        tmp_path / "x.npz", tmp_path / "xw")
+    a = np.load(tmp_path / "x.npz")
+    flow = ~a["fixed"]
+    ke0 = 0.5 * (math.pi / 6) * float((a["vel"][flow] ** 2).sum())
+    h0 = 2 * float(a["pos"][flow, 2].mean()) - 1
+    assert clock["t"] == pytest.approx(t_end_l)
+    assert e_y[0, 1] == pytest.approx(ke0, rel=0.25)
+    assert e_y[0, 2] == pytest.approx(h0, abs=0.2)
+
+
+@lammps
+def test_lammps_cannot_import_a_state_and_says_so(tmp_path):
+    from harness.dem.lifecycle import run_scenario
+    from harness.dem.lammps import LammpsEngine
+
+    r = run_scenario("en0.5-th26", TINY, root=tmp_path, engine=LammpsEngine(), progress=False,
+                     start_from=("en0.5-th26", TINY.name), start_engine=_OtherName(LammpsEngine()))
+    assert r.status == "invalid_input" and "cannot import" in r.message
+
+
+class _OtherName:
+    """The LAMMPS engine under another name (what a cross-engine start looks like to LAMMPS)."""
+
+    def __init__(self, eng):
+        self.eng, self.name = eng, "yade"
+
+    def __getattr__(self, k):
+        return getattr(self.eng, k)

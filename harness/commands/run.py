@@ -44,6 +44,10 @@ def register(sub) -> None:
                    help="start from this fidelity's end state of the same scenario (same particles)")
     p.add_argument("--from-scenario", default=None,
                    help="start from this scenario's end state at the same fidelity (e.g. a neighbouring angle)")
+    p.add_argument("--from-engine", default=None, choices=ENGINES,
+                   help="start from that engine's end state (same scenario and fidelity unless --from-scenario or "
+                   "--from-fidelity say otherwise): its particles are exported and imported, the contacts start "
+                   "afresh (e.g. YADE from a LAMMPS steady state, for the engine agreement at steady state)")
     p.add_argument("--quiet", action="store_true", help="no progress lines")
     p.add_argument("--json", action="store_true", help="end with the JSON result(s)")
     p.set_defaults(func=run)
@@ -72,9 +76,12 @@ def run(args: argparse.Namespace) -> int:
             start = (s.id, args.from_fidelity)
         elif args.from_scenario:
             start = (args.from_scenario, args.fidelity)
+        elif args.from_engine:
+            start = (s.id, args.fidelity)
         tasks.append(RunTask(s, args.fidelity, root=args.root, resume=not args.no_resume, timeout_s=args.timeout,
                              start_from=start, progress=not args.quiet and len(scs) == 1 and not args.scheduler,
-                             engine=args.engine, ranks=args.ranks))
+                             engine=args.engine, ranks=args.ranks,
+                             start_engine=args.from_engine if args.from_engine != args.engine else None))
     if not args.quiet:
         _print_prediction(scs, args)
     results = map_scenarios(tasks, jobs=args.jobs, scheduler=args.scheduler)

@@ -12,6 +12,9 @@ Units d = ρ_p = g = 1. `Engine` is the interface (`harness.dem.lifecycle` uses 
   build|continue, ``load``, ``save``, ``t_end``, ``theta_deg``, ``log_dt``, ``stop_ke``,
   ``min_t``, ``snapshot_dir``, ``snapshot_dt``, ``snapshot_index``, ``energy_csv``,
   ``status_json``, ``progress_s``); it never raises for a failed simulation but classifies it.
+- cross-engine starts (optional): ``export_state(checkpoint, out, workdir) -> clock`` writes a
+  checkpoint's particles as ``.npz`` (pos, vel, omega, fixed; snapshot frame); an engine with
+  ``imports_state`` accepts the control action ``import`` (``state``, ``state_t``, ``state_iter``).
 
 One folder per engine implements it: `harness.dem.yade` and `harness.dem.lammps`.
 """
@@ -57,6 +60,12 @@ class Engine(abc.ABC):
     script_name: str = "script"
     install_hint: str = "the DEM engine is not installed"
     threads: int = 1
+    #: accepts the control action ``import`` (a state another engine exported)
+    imports_state: bool = False
+
+    def export_state(self, checkpoint: Path, out: Path, workdir: Path) -> dict:
+        """Write a checkpoint's particles for another engine (see the module docstring)."""
+        raise NotImplementedError(f"the {self.name} engine cannot export its checkpoints to another engine")
 
     @abc.abstractmethod
     def available(self) -> bool:

@@ -30,6 +30,7 @@ class RunTask:
     progress: bool = False
     engine: str = "yade"
     ranks: int = 1
+    start_engine: str | None = None  # engine of the start_from run, when another one
 
 
 ENGINES = ("yade", "lammps")
@@ -55,7 +56,8 @@ def run_task(task: RunTask) -> RunResult:
     try:
         return run_scenario(task.scenario, task.fidelity, root=task.root, resume=task.resume,
                             timeout_s=task.timeout_s, progress=task.progress, start_from=task.start_from,
-                            engine=make_engine(task.engine, task.ranks))
+                            engine=make_engine(task.engine, task.ranks),
+                            start_engine=make_engine(task.start_engine) if task.start_engine else None)
     except Exception as exc:  # noqa: BLE001 - one broken task must not sink a sweep
         sid = getattr(task.scenario, "id", str(task.scenario))
         fname = getattr(task.fidelity, "name", str(task.fidelity))

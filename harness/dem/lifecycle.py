@@ -131,7 +131,7 @@ class _Progress:
 
 def run_scenario(scenario, fidelity="smoke", *, root: str | os.PathLike = "runs", resume: bool = True,
                  timeout_s: float | None = None, progress: bool = True, start_from=None,
-                 engine: Engine) -> RunResult:
+                 engine: Engine, start_engine: Engine | None = None) -> RunResult:
     """Run (or resume) one scenario at one fidelity; never raises for a failed simulation.
 
     ``scenario``: a `harness.scenarios.Scenario` or its id. ``fidelity``: a level name or a
@@ -140,6 +140,8 @@ def run_scenario(scenario, fidelity="smoke", *, root: str | os.PathLike = "runs"
     run whose end state this run starts from (same particle numbers and tile required).
     ``engine``: the DEM engine (a `harness.dem.engine.Engine`, e.g. from
     `harness.dem.executor.make_engine`); results go to ``<root>/<engine.name>/…``.
+    ``start_engine``: the engine of the ``start_from`` run when it is another one (its end state
+    is exported and imported: the same particles, the contacts' shear history starts afresh).
     """
     from harness import scenarios as sc_mod
 
@@ -168,7 +170,9 @@ def run_scenario(scenario, fidelity="smoke", *, root: str | os.PathLike = "runs"
         return RunResult("failed", str(rdir), message=f"another process is running {rdir}", scenario=sc.id,
                          fidelity=fid.name, failure="locked")
     try:
-        return _Run(sc, eff, fid, contact, rdir, engine, resume, timeout_s, progress, start_from, root).execute()
+        run = _Run(sc, eff, fid, contact, rdir, engine, resume, timeout_s, progress, start_from, root)
+        run.start_engine = start_engine if start_engine is not None else engine
+        return run.execute()
     finally:
         fcntl.flock(lock, fcntl.LOCK_UN)
         lock.close()
@@ -304,7 +308,10 @@ class _Run:
     # ------------------------------------------------------------ start from another run
     def adopt_start(self, st: dict) -> str | None:
         sid, fname = self.start_from
-        src = result_dir(sid, fname, self.root, self.engine.name)
+        src_engine = getattr(self, "start_engine", self.engine)
+        if src_engine.name != self.engine.name and not self.engine.imports_state:
+            return f"start_from {src_engine.name} {sid}/{fname}: the {self.engine.name} engine cannot import a state"
+        src = result_dir(sid, fname, self.root, src_engine.name)
         try:
             sst = json.loads((src / "state.json").read_text())
             prov = json.loads((src / "provenance.json").read_text())
@@ -318,12 +325,25 @@ class _Run:
         if not ck.exists() or _sha256(ck) != sst["checkpoint_sha256"]:
             return f"start_from {sid}/{fname}: its checkpoint is missing or corrupted"
         self.ckdir.mkdir(parents=True, exist_ok=True)
+        origin = {"scenario": sid, "fidelity": fname, "t": sst["t"]}
+        if src_engine.name != self.engine.name:
+            dst = self.ckdir / "import_state.npz"
+            try:
+                clock = src_engine.export_state(ck, dst, self.dir / "export_work")
+            except (NotImplementedError, ValueError, OSError) as exc:
+                return f"start_from {src_engine.name} {sid}/{fname}: {exc}"
+            finally:
+                shutil.rmtree(self.dir / "export_work", ignore_errors=True)
+            st.update(phase="flow", import_state=f"checkpoints/{dst.name}", import_sha256=_sha256(dst),
+                      t=clock["t"], iter=clock["step"], t_tilt=clock["t"],
+                      start_from=dict(origin, engine=src_engine.name))
+            return None
         dst = self.ckdir / f"ckpt_0000{self.engine.checkpoint_suffix}"
         shutil.copyfile(ck, dst)
         st.update(phase="flow", checkpoint=f"checkpoints/{dst.name}", checkpoint_sha256=_sha256(dst),
                   t=sst["t"], iter=sst["iter"], t_tilt=sst["t"],
                   reset_contacts=prov.get("contact") != _clean(self.contact.to_dict()),
-                  start_from={"scenario": sid, "fidelity": fname, "t": sst["t"]})
+                  start_from=origin)
         return None
 
     # ------------------------------------------------------------ segments
@@ -335,7 +355,10 @@ class _Run:
             "status_json": str((self.segdir / f"{name}.status.json").resolve()),
             "save": str((self.ckdir / f"ckpt_{st['segment'] + 1:04d}{self.engine.checkpoint_suffix}").resolve()),
         }
-        if st["checkpoint"] is None:
+        if st["checkpoint"] is None and st.get("import_state"):
+            c.update(action="import", state=str((self.dir / st["import_state"]).resolve()), state_t=st["t"],
+                     state_iter=st["iter"])
+        elif st["checkpoint"] is None:
             c["action"] = "build"
         else:
             c["action"] = "continue"

@@ -47,6 +47,12 @@ def _atomic_json(path: Path, obj: dict) -> None:
     atomic_write_json(Path(path), obj, indent=1)
 
 
+def _npz(**arrays) -> bytes:
+    buf = io.BytesIO()
+    np.savez(buf, **arrays)
+    return buf.getvalue()
+
+
 def write_checkpoint(path: Path, restart: Path, clock: dict) -> None:
     buf = io.BytesIO()
     with tarfile.open(fileobj=buf, mode="w") as tar:
@@ -69,22 +75,33 @@ def read_checkpoint(path: Path, into: Path) -> tuple[Path, dict]:
     return into / "state.restart", clock
 
 
-#: The LAMMPS input that writes the flowing spheres' heights of a restart file.
-END_Z_INPUT = ("read_restart {restart}\ngroup flowing_z type " + str(inputs.FLOWING_TYPE) + "\n"
-               "write_dump flowing_z custom {dump} id z modify sort id format float %.6f\n")
+#: The LAMMPS input that dumps the atoms of a restart file (sorted by id; ids 1..n_base are the
+#: glued base, then the flowing spheres, as `inputs.initial_state` numbers them).
+RESTART_DUMP_INPUT = "read_restart {restart}\nwrite_dump all custom {dump} {columns} modify sort id format float %.10g\n"
+#: Columns of a state export (the `harness.snapshot` particle keys).
+STATE_COLUMNS = ("id", "type", "x", "y", "z", "vx", "vy", "vz", "omegax", "omegay", "omegaz")
 
 
-def restart_heights(exe: str, restart: Path, workdir: Path) -> "np.ndarray":
-    """Heights z (snapshot frame, floor top at 0) of the flowing spheres in a LAMMPS restart file."""
+def restart_atoms(exe: str, restart: Path, workdir: Path, columns=("id", "type", "z")) -> dict[str, np.ndarray]:
+    """Columns of every atom (snapshot frame, floor top at 0) of a LAMMPS restart file, by id."""
     workdir.mkdir(parents=True, exist_ok=True)
-    inp, out = workdir / "in.end_z", workdir / "end_z.dump"
-    inp.write_text(END_Z_INPUT.format(restart=Path(restart).resolve(), dump=out.resolve()))
+    inp, out = workdir / "in.restart_dump", workdir / "restart.dump"
+    out.unlink(missing_ok=True)
+    inp.write_text(RESTART_DUMP_INPUT.format(restart=Path(restart).resolve(), dump=out.resolve(),
+                                             columns=" ".join(columns)))
     subprocess.run([exe, "-in", str(inp), "-log", "none", "-nocite"], cwd=workdir, capture_output=True,
                    timeout=600, check=False)
     if not out.exists():
-        raise ValueError(f"{restart}: LAMMPS wrote no heights")
+        raise ValueError(f"{restart}: LAMMPS could not read it back")
     _, _, cols, data = dump.read_dump(out)
-    return data[:, cols.index("z")]
+    out.unlink()
+    return {c: data[:, cols.index(c)] for c in columns}
+
+
+def restart_heights(exe: str, restart: Path, workdir: Path) -> np.ndarray:
+    """Heights z of the flowing spheres in a LAMMPS restart file."""
+    a = restart_atoms(exe, restart, workdir)
+    return a["z"][a["type"] == inputs.FLOWING_TYPE]
 
 
 class LammpsEngine(ExternalEngine):
@@ -144,6 +161,21 @@ class LammpsEngine(ExternalEngine):
         side = json.loads((Path(script).parent / SCENE_SIDECAR).read_text())
         sc = Scenario(**side["scenario"])
         return sc, inputs.LammpsContact(**side["lammps_contact"]), side
+
+    def export_state(self, checkpoint: Path, out: Path, workdir: Path) -> dict:
+        """Write the particles of a checkpoint to ``out`` (``.npz``: ``pos``, ``vel``, ``omega``,
+        ``fixed``, base first then flowing, each in id order; snapshot frame) for another engine
+        to start from; returns the clock (``t``, ``step``). Contacts' shear history is not carried."""
+        restart, clock = read_checkpoint(Path(checkpoint), Path(workdir))
+        a = restart_atoms(self.require(), restart, Path(workdir), STATE_COLUMNS)
+        fixed = a["type"] != inputs.FLOWING_TYPE
+        order = np.lexsort((a["id"], ~fixed))  # base first, each group by id
+        atomic_write_bytes(Path(out), _npz(pos=np.stack([a["x"], a["y"], a["z"]], 1)[order],
+                                           vel=np.stack([a["vx"], a["vy"], a["vz"]], 1)[order],
+                                           omega=np.stack([a["omegax"], a["omegay"], a["omegaz"]], 1)[order],
+                                           fixed=fixed[order], time=np.float64(clock["t"]),
+                                           step=np.int64(clock["step"])))
+        return {"t": float(clock["t"]), "step": int(clock["step"])}
 
     def checkpoint_heights(self, checkpoint: Path, workdir: Path) -> tuple[float, np.ndarray]:
         """(t, heights of the flowing spheres) of one of this engine's checkpoints (post-hoc analysis)."""

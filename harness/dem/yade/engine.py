@@ -28,6 +28,7 @@ class YadeEngine(ExternalEngine):
     name = "yade"
     checkpoint_suffix = ".bin.gz"
     script_name = "script.py"
+    imports_state = True  # the generated script's ``import`` action
     install_hint = INSTALL_HINT
     version_args = ("--version",)
     version_pattern = r"Yade(?: version:)?\s+(\S+)"

@@ -139,3 +139,40 @@ def test_a_disordered_run_is_not_called_ordered(tmp_path):
                                      steady_window=4.0, avg_t_min=2.0, avg_t_max=2.0)
     r = run_scenario("en0.7-th24", fid, root=tmp_path, engine=LayeringEngine(t_order=1e9), progress=False)
     assert r.status != "ordered" and r.layering and not r.layering["ordered"]
+
+
+def test_an_ordered_run_is_exported_without_profiles_and_listed_in_the_catalog(tmp_path):
+    """dem-export keeps an ordered run (records, series, verdicts with the layering checks) and
+    the report's catalog lists it under its variant set, with its layering series."""
+    from harness.dem import fidelity as fid_mod
+    from harness.dem.lifecycle import run_scenario
+    from validation import dem_dataset, stage_compare
+
+    fid = fid_mod.get("smoke").with_(settle_t_max=1.0, segment_t=2.0, flow_t_min=4.0, flow_t_max=40.0,
+                                     steady_window=4.0)
+    r = run_scenario("en0.7-th24", fid, root=tmp_path / "runs", engine=LayeringEngine(t_order=7.0), progress=False)
+    assert r.status == "ordered"
+    dest = tmp_path / "results" / dem_dataset.VARIANTS_DIR / "from_rest"
+    entry = dem_dataset.export_run(r.result_dir, dest, log=lambda m: None)
+    assert not list(entry.glob("profiles_*.csv"))
+    v = json.loads((entry / "verdicts.json").read_text())
+    assert v["status"] == "ordered" and v["t_ordered"] == pytest.approx(9.0) and len(v["layering"]) == 5
+    cat = dem_dataset.catalog(tmp_path / "results")
+    (row,) = cat["rows"]
+    assert row["set"] == "from_rest" and row["status"] == "ordered" and row["psi_z"] > 0.8
+    (series,) = cat["layering"].values()
+    assert series["psi"][-1] > 0.8 > series["psi"][0] and len(series["t_ke"]) > 0
+    # one engine only: no engine-agreement rows, and no error
+    assert stage_compare.committed_engine_agreement(tmp_path / "results") == {"rows": [], "cost": []}
+
+
+def test_a_run_without_snapshots_that_is_not_ordered_is_refused(tmp_path):
+    from validation import dem_dataset
+
+    d = tmp_path / "run"
+    d.mkdir()
+    (d / "provenance.json").write_text(json.dumps({"scenario": "en0.7-th24", "engine": "lammps",
+                                                   "fidelity": {"name": "paper"}}))
+    (d / "status.json").write_text(json.dumps({"status": "ok"}))
+    with pytest.raises(ValueError, match="no snapshots"):
+        dem_dataset.export_run(d, tmp_path / "results", log=lambda m: None)

@@ -150,6 +150,8 @@ def build(results: dict[str, Any], out_dir: Path) -> Path:
                      report.table_html(core, ["scenario", "route", "field", "rms", "rel_rms", "mean (model−DEM)", "coverage"])))
 
     sections.append(extra.engine_agreement(results, out_dir))
+    sections.append(extra.engine_agreement_committed(results, out_dir))
+    sections.append(extra.dem_data_set(results, out_dir))
     sections.append(extra.dem_boundaries(results, out_dir))
     sections.append(extra.energy_budget(results, out_dir))
     sections.append(extra.top_layer(results, out_dir))

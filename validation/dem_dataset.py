@@ -332,3 +332,59 @@ def list_entries(results_root: str | Path = RESULTS_DIR) -> list[tuple[str, str,
                 continue
             out.add((fid, eng, p.parent.name))
     return sorted(out)
+
+
+#: Named variants of the data set: ``validation/results/variants/<name>/dem_<level>/…``, runs that
+#: answer a side question (e.g. a continuation path) and must not stand in for a scene's entry.
+VARIANTS_DIR = "variants"
+
+
+def catalog(results_root: str | Path = RESULTS_DIR) -> dict[str, Any]:
+    """Every committed entry (and every variant's) as report rows, plus the layering series.
+
+    Returns {"rows": [...], "layering": {label: {t, psi, t_ke, ke}}}: one row per entry with
+    its set ("main" or the variant's name), level, engine, scenario, status, time to steady
+    state, time averaged, cost, core values with their relative s.e., and the last ψ_z check."""
+    results_root = Path(results_root)
+    sets = [("main", results_root)] + [(p.name, p) for p in sorted((results_root / VARIANTS_DIR).glob("*"))
+                                       if p.is_dir()]
+    rows, lay = [], {}
+    for name, root in sets:
+        for fid, eng, sid in list_entries(root):
+            e = load_entry(root, fid, eng, sid)
+            if e is None:
+                continue
+            st, prov = e.status, e.provenance
+            core = st.get("core") or {}
+            layer = st.get("layering") or {}
+            src = prov.get("start_from") or {}
+            rows.append({"set": name, "level": fid, "engine": eng, "scenario": sid, "status": st.get("status"),
+                         "start": (f"{src.get('engine', eng)} {src.get('scenario')}/{src.get('fidelity')} at t = "
+                                   f"{float(src.get('t', 0)):.0f}") if src else "rest",
+                         "t_steady": st.get("t_steady"), "t_averaged": st.get("t_averaged"),
+                         "n_snapshots": st.get("n_snapshots"), "steps": st.get("steps"), "wall_s": st.get("wall_s"),
+                         "nu_core": core.get("nu_core"), "T_core": core.get("T_core"), "u_core": core.get("u_core"),
+                         "max_core_relse": core.get("max_core_relse"), "psi_z": layer.get("psi"),
+                         "t_ordered": layer.get("t_ordered")})
+            series = _layering_series(e)
+            if series is not None:
+                lay[f"{sid} {fid} {eng}" + ("" if name == "main" else f" ({name})")] = series
+    return {"rows": rows, "layering": lay}
+
+
+def _layering_series(e: Entry) -> dict[str, Any] | None:
+    """ψ_z checks (the entry's layering.csv, else the provenance's live checks) and its KE series."""
+    p = e.path / LAYERING_FILE
+    if p.exists():
+        df = pd.read_csv(p)
+        t, psi = df["t"].to_numpy(), df["psi"].to_numpy()
+    else:
+        recs = e.provenance.get("layering") or []
+        t = [r["t"] for r in recs]
+        psi = [r["psi"] for r in recs]
+    if len(t) < 2:
+        return None
+    en = e.energy
+    step = max(1, len(en) // 2000) if en is not None else 1
+    return {"t": list(t), "psi": list(psi), "t_ke": [] if en is None else en["t"].to_numpy()[::step].tolist(),
+            "ke": [] if en is None else en["KE"].to_numpy()[::step].tolist()}

@@ -265,3 +265,28 @@ def plot_ladder(path: Path, rows: Sequence[Mapping[str, Any]]) -> list[Path]:
     if axes[0].get_legend_handles_labels()[0]:
         axes[0].legend(fontsize=6, frameon=False)
     return _save(fig, path, df)
+
+
+@_styled
+def plot_layering(path: Path, series: Mapping[str, Mapping[str, Any]]) -> list[Path]:
+    """Layering order ψ_z (`harness.dem.order`) and kinetic energy of DEM runs against time.
+
+    ``series``: label → {"t": times of the ψ_z checks, "psi": ψ_z, "t_ke", "ke": the energy
+    series}. The threshold of the ``ordered`` verdict is drawn dotted."""
+    from harness.dem.order import ORDERED_PSI
+
+    fig, (a1, a2) = _subplots(2, 1, figsize=(5.6, 4.6), sharex=True)
+    rows = []
+    for k, (lab, s) in enumerate(series.items()):
+        col = f"C{k % 10}"
+        a1.plot(s["t"], s["psi"], "o-", ms=3, lw=0.8, color=col, label=lab)
+        a2.plot(s["t_ke"], s["ke"], "-", lw=0.8, color=col, label=lab)
+        rows += [{"run": lab, "t": t, "psi": p} for t, p in zip(s["t"], s["psi"])]
+    a1.axhline(ORDERED_PSI, ls=":", color="0.4", lw=0.8)
+    a1.set_ylabel(r"layering order $\psi_z$")
+    a1.set_ylim(0, 1)
+    a2.set_ylabel("kinetic energy")
+    a2.set_yscale("log")
+    a2.set_xlabel(r"$t/(d/g)^{1/2}$")
+    a1.legend(fontsize=6, frameon=False)
+    return _save(fig, path, pd.DataFrame(rows, columns=["run", "t", "psi"]))

@@ -19,6 +19,7 @@ from typing import Any
 
 from continuum.model import EKTModel
 
+from . import dem_dataset
 from . import stage_compare as cmpr
 from .cache import Cache
 from .config import ValidateConfig
@@ -146,4 +147,6 @@ def _sweep(ids: list[str] | None, cfg: ValidateConfig, cache_only: bool,
         for e in cfg.engines:
             results["dem_ladder"] += dem_ladder(cache, everything, ORDER, cfg.for_engine(e))
         results["cost"] += ladder_cost_rows(results["dem_ladder"])
+    results["dem_catalog"] = dem_dataset.catalog(cfg.results_root)
+    results["engine_agreement_committed"] = cmpr.committed_engine_agreement(cfg.results_root)
     return results

@@ -70,6 +70,46 @@ def engine_agreement(results: dict[str, Any], out_dir: Path) -> tuple[str, str]:
     return title, body
 
 
+def dem_data_set(results: dict[str, Any], out_dir: Path) -> tuple[str, str]:
+    """Every committed DEM entry (main set and named variants) with its verdict and layering."""
+    title = "The committed DEM data set (every level, engine and variant)"
+    cat = results.get("dem_catalog") or {}
+    rows = cat.get("rows") or []
+    report.write_table(out_dir, "dem_data_set", rows)
+    if not rows:
+        return title, _missing("no committed DEM entries (validation/results/dem_<level>/<engine>/<scenario>/, "
+                               "`harness dem-export`)")
+    body = ("<p>One row per committed run: <code>ordered</code> = the flow crystallized into sliding layers "
+            "(layering order ψ<sub>z</sub> ≥ 0.5 at consecutive checks, <code>harness.dem.order</code>) and was "
+            "stopped, not averaged; <code>set</code> names a variant that answers a side question (e.g. a "
+            "continuation path) and never stands in for a scene's entry. Core values: time means over the "
+            "averaging snapshots, relative s.e. by blocking.</p>"
+            + report.table_html(rows, _cols(rows, ("set", "level", "engine", "scenario", "status")), "status"))
+    lay = cat.get("layering") or {}
+    if lay:
+        png = out_dir / "figures" / "dem_layering.png"
+        figures.plot_layering(png, lay)
+        body += report.figure_html(png, "Layering order ψ_z of the core (top) and kinetic energy (bottom) against "
+                                   "time; dotted: the threshold of the ordered verdict.", out_dir)
+    return title, body
+
+
+def engine_agreement_committed(results: dict[str, Any], out_dir: Path) -> tuple[str, str]:
+    """YADE against LAMMPS wherever the committed data set has both, at any level."""
+    title = "DEM engines in the committed data set, level by level"
+    ea = results.get("engine_agreement_committed") or {}
+    rows, cost = ea.get("rows") or [], ea.get("cost") or []
+    report.write_table(out_dir, "engine_agreement_committed", rows)
+    report.write_table(out_dir, "engine_cost_committed", cost)
+    if not rows:
+        return title, _missing("no level and scenario with committed entries from both engines")
+    return title, ("<p>Same particles: the YADE run started from LAMMPS's steady end state (exported and imported; "
+                   "contacts start afresh), then passed its own steady-state test before averaging. z = Δ/σ, "
+                   "σ = (se_A² + se_B²)^½; agree: |z| ≤ 3.</p>"
+                   + report.table_html(rows, _cols(rows, ("level", "scenario", "quantity", "steady")))
+                   + "<h3>Cost of the paired runs</h3>" + report.table_html(cost, _cols(cost, ("level", "scenario", "engine"))))
+
+
 def energy_budget(results: dict[str, Any], out_dir: Path) -> tuple[str, str]:
     title = "DEM energy budget closure (issue 13.2)"
     rows, missing = [], []

@@ -48,6 +48,27 @@ def engine_agreement(dems: dict[str, dict[str, Any]]) -> dict[str, Any]:
     return {"status": "ok", "rows": rows, "cost": agreement.cost_table(dict(dems)), "steady": steady}
 
 
+def committed_engine_agreement(results_root=None) -> dict[str, list[dict[str, Any]]]:
+    """`engine_agreement` for every level and scenario of the committed data set with entries
+    (and w = 1 profiles) from both engines: {"rows", "cost"}, each row with ``level`` and
+    ``scenario`` added."""
+    from . import dem_dataset
+
+    root = dem_dataset.RESULTS_DIR if results_root is None else results_root
+    groups: dict[tuple[str, str], dict[str, Any]] = {}
+    for fid, eng, sid in dem_dataset.list_entries(root):
+        e = dem_dataset.load_entry(root, fid, eng, sid)
+        if e is not None and "w1" in e.profiles:
+            groups.setdefault((fid, sid), {})[eng] = {"profile": e.profiles["w1"], **e.status}
+    out: dict[str, list[dict[str, Any]]] = {"rows": [], "cost": []}
+    for (fid, sid), dems in sorted(groups.items()):
+        if len(dems) == 2:
+            ea = engine_agreement(dems)
+            for k in out:
+                out[k] += [{"level": fid, "scenario": sid, **r} for r in ea[k]]
+    return out
+
+
 def wall_fit(sc, dem: dict[str, Any]) -> dict[str, Any] | None:
     """μ_w from the spanwise-averaged core s/p of a sidewall run (eq. 51), with its s.e."""
     p = dem.get("profile")

@@ -324,3 +324,32 @@ class _OtherName:
 
     def __getattr__(self, k):
         return getattr(self.eng, k)
+
+
+@lammps
+def test_a_committed_entry_continues_the_same_trajectory_as_its_run(tmp_path):
+    """A new session has only the committed data set: a run started from an exported entry's
+    checkpoint (``--from-dir``) is the run started from the original run directory, step for step
+    (serial LAMMPS is deterministic and the checkpoint is the same file)."""
+    from harness.dem.lifecycle import run_scenario
+    from harness.dem.lammps import LammpsEngine
+    from validation import dem_dataset
+
+    src = run_scenario("en0.5-th26", TINY, root=tmp_path / "a", engine=LammpsEngine(), progress=False)
+    assert src.failure is None, src.message
+    entry = dem_dataset.export_run(src.result_dir, tmp_path / "results", log=lambda m: None)
+    assert not (entry / "state.json").exists()
+    by_run = run_scenario("en0.7-th26", TINY, root=tmp_path / "a", engine=LammpsEngine(), progress=False,
+                          start_from=("en0.5-th26", TINY.name))
+    by_entry = run_scenario("en0.7-th26", TINY, root=tmp_path / "b", engine=LammpsEngine(), progress=False,
+                            start_from=str(entry))
+    assert by_run.failure is None and by_entry.failure is None, (by_run.message, by_entry.message)
+    e1 = (tmp_path / "a" / "lammps" / "en0.7-th26" / TINY.name / "energy.csv").read_text()
+    e2 = (tmp_path / "b" / "lammps" / "en0.7-th26" / TINY.name / "energy.csv").read_text()
+    assert e1 == e2 and len(e1.splitlines()) > 10
+    prov = json.loads((tmp_path / "b" / "lammps" / "en0.7-th26" / TINY.name / "provenance.json").read_text())
+    assert prov["start_from"]["scenario"] == "en0.5-th26" and prov["start_from"]["t"] == pytest.approx(src_t(entry))
+
+
+def src_t(entry):
+    return json.loads((entry / "provenance.json").read_text())["t_end"]

@@ -121,6 +121,18 @@ def test_smoke_level_dem_gives_no_physics_verdict():
     assert claims.claim_dem_range(res)["verdict"] == "not reproduced"
 
 
+def test_a_crystallized_dem_run_is_evidence_against_a_steady_flow_there():
+    res = _results_with(lambda en, th: "ok")
+    res["fidelity"] = "paper"
+    for sc in res["scenarios"].values():
+        sc["dem"] = {"status": "ok"}
+    assert claims.claim_dem_range(res)["verdict"] == "reproduced"
+    first = next(iter(res["scenarios"].values()))
+    first["dem"] = {"status": "ordered"}
+    row = claims.claim_dem_range(res)
+    assert row["verdict"] == "not reproduced" and "ordered" in row["evidence"]
+
+
 # ---------------------------------------------------------------- code hash of a stage (issue 15)
 def _pkg(root, files):
     for rel, text in files.items():

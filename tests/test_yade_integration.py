@@ -340,3 +340,21 @@ def test_a_script_error_is_not_retried_and_shown(tmp_path):
     assert res.status == "failed" and res.failure == "crash", res.message
     assert "KeyError: 'snapshot_dir'" in res.message
     assert len((tmp_path / "calls").read_text().splitlines()) == 1
+
+
+@pytest.mark.slow
+def test_a_committed_entry_continues_the_same_trajectory_as_its_run(tmp_path):
+    """As the LAMMPS test of the same name: a run started from an exported entry's checkpoint
+    is the run started from the original run directory (single-threaded YADE is deterministic
+    for the same checkpoint file), row for row of the energy series."""
+    from validation import dem_dataset
+
+    src = run_scenario("en0.5-th26", TINY, root=tmp_path / "a", progress=False)
+    assert src.failure is None, src.message
+    entry = dem_dataset.export_run(src.result_dir, tmp_path / "results", log=lambda m: None)
+    a = run_scenario("en0.7-th26", TINY, root=tmp_path / "a", progress=False, start_from=("en0.5-th26", TINY.name))
+    b = run_scenario("en0.7-th26", TINY, root=tmp_path / "b", progress=False, start_from=str(entry))
+    assert a.failure is None and b.failure is None, (a.message, b.message)
+    e1 = (tmp_path / "a" / "yade" / "en0.7-th26" / TINY.name / "energy.csv").read_text()
+    e2 = (tmp_path / "b" / "yade" / "en0.7-th26" / TINY.name / "energy.csv").read_text()
+    assert e1 == e2 and len(e1.splitlines()) > 10

@@ -193,15 +193,17 @@ def claim_dem_range(results: Results) -> dict[str, str]:
     if _pipeline_level(results):
         return _pipeline_row("6", claim, results)
     verdicts = [(s["scenario"], (s.get("dem") or {}).get("status")) for s in results.get("scenarios", {}).values()]
-    # Only runs that reached a verdict are evidence; "not_run" and "failed" are not.
-    verdicts = [(sc, v) for sc, v in verdicts if v in ("ok", "not_steady") and not sc["sidewalls"]]
+    # Only runs that reached a verdict are evidence; "not_run" and "failed" are not. An "ordered"
+    # run (crystallized into sliding layers) is evidence against a steady disordered flow there.
+    verdicts = [(sc, v) for sc, v in verdicts if v in ("ok", "not_steady", "ordered") and not sc["sidewalls"]]
     if not verdicts:
         return _row("6", claim, "no DEM runs", "not tested", "missing results")
     ev = ", ".join(f"{sc['id']}: {v}" for sc, v in verdicts)
     ok = all(v == "ok" for _, v in verdicts)
     return _row("6", claim, ev, "reproduced" if ok else "not reproduced",
                 "only the angles run were tested (24°–28°); the edges 21° and 29° and the sidewall oscillations "
-                "need longer paper-level runs")
+                "need longer paper-level runs; 'ordered' = the DEM flow crystallized into sliding layers "
+                "(no steady disordered flow)")
 
 
 #: EKT routes and baselines compared region by region (fields with a meaning in every route).

@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 import json
 import sys
+from pathlib import Path
 
 from harness import scenarios as sc_mod
 from harness.dem import fidelity as fid_mod
@@ -44,6 +45,10 @@ def register(sub) -> None:
                    help="start from this fidelity's end state of the same scenario (same particles)")
     p.add_argument("--from-scenario", default=None,
                    help="start from this scenario's end state at the same fidelity (e.g. a neighbouring angle)")
+    p.add_argument("--from-dir", default=None, metavar="DIR",
+                   help="start from the end state in DIR: a run directory or a committed data-set entry "
+                   "(validation/results/dem_<level>/<engine>/<scenario>/, its checkpoint); its engine is --from-engine "
+                   "(default: --engine)")
     p.add_argument("--from-engine", default=None, choices=ENGINES,
                    help="start from that engine's end state (same scenario and fidelity unless --from-scenario or "
                    "--from-fidelity say otherwise): its particles are exported and imported, the contacts start "
@@ -72,7 +77,9 @@ def run(args: argparse.Namespace) -> int:
     tasks = []
     for s in scs:
         start = None
-        if args.from_fidelity:
+        if args.from_dir:
+            start = str(Path(args.from_dir).resolve())
+        elif args.from_fidelity:
             start = (s.id, args.from_fidelity)
         elif args.from_scenario:
             start = (args.from_scenario, args.fidelity)

@@ -26,7 +26,7 @@ class RunTask:
     root: str = "runs"
     resume: bool = True
     timeout_s: float | None = None
-    start_from: tuple[str, str] | None = None
+    start_from: tuple[str, str] | str | None = None  # (scenario, fidelity) or a directory
     progress: bool = False
     engine: str = "yade"
     ranks: int = 1

@@ -88,6 +88,18 @@ def result_dir(scenario_id: str, fidelity: str, root: str | os.PathLike, engine:
     return Path(root) / engine / scenario_id / fidelity
 
 
+def committed_state(entry: Path, prov: dict, suffix: str) -> dict:
+    """The end state of a committed data-set entry (``validation.dem_dataset``: provenance.json
+    and ``checkpoint<suffix>``, no state.json) in the form of a run's state: t, checkpoint, sha."""
+    ck = Path(entry) / f"checkpoint{suffix}"
+    if not ck.is_file():
+        raise ValueError(f"no checkpoint{suffix}")
+    if prov.get("t_end") is None:
+        raise ValueError("provenance.json names no t_end")
+    return {"t": float(prov["t_end"]), "iter": int(prov.get("iter_end") or 0), "checkpoint": ck.name,
+            "checkpoint_sha256": _sha256(ck)}
+
+
 def _sha256(path: Path) -> str:
     h = hashlib.sha256()
     with open(path, "rb") as fh:
@@ -137,7 +149,9 @@ def run_scenario(scenario, fidelity="smoke", *, root: str | os.PathLike = "runs"
     ``scenario``: a `harness.scenarios.Scenario` or its id. ``fidelity``: a level name or a
     `Fidelity`. ``timeout_s``: wall-clock limit of this call (a timeout is a classified failure;
     the run can be resumed later). ``start_from``: ``(scenario_id, fidelity_name)`` of a finished
-    run whose end state this run starts from (same particle numbers and tile required).
+    run whose end state this run starts from (same particle numbers and tile required), or the
+    directory of one: a run directory or a committed data-set entry (provenance.json +
+    ``checkpoint<suffix>``, see `committed_state`).
     ``engine``: the DEM engine (a `harness.dem.engine.Engine`, e.g. from
     `harness.dem.executor.make_engine`); results go to ``<root>/<engine.name>/…``.
     ``start_engine``: the engine of the ``start_from`` run when it is another one (its end state
@@ -307,16 +321,23 @@ class _Run:
 
     # ------------------------------------------------------------ start from another run
     def adopt_start(self, st: dict) -> str | None:
-        sid, fname = self.start_from
         src_engine = getattr(self, "start_engine", self.engine)
+        if isinstance(self.start_from, (str, os.PathLike)):
+            src = Path(self.start_from)
+        else:
+            src = result_dir(*self.start_from, self.root, src_engine.name)
         if src_engine.name != self.engine.name and not self.engine.imports_state:
-            return f"start_from {src_engine.name} {sid}/{fname}: the {self.engine.name} engine cannot import a state"
-        src = result_dir(sid, fname, self.root, src_engine.name)
+            return f"start_from {src_engine.name} {src}: the {self.engine.name} engine cannot import a state"
         try:
-            sst = json.loads((src / "state.json").read_text())
             prov = json.loads((src / "provenance.json").read_text())
         except (OSError, json.JSONDecodeError):
-            return f"start_from {sid}/{fname}: no finished run at {src}"
+            return f"start_from {src}: no finished run there (no readable provenance.json)"
+        sid, fname = prov.get("scenario"), (prov.get("fidelity") or {}).get("name")
+        try:
+            sst = json.loads((src / "state.json").read_text()) if (src / "state.json").exists() else \
+                committed_state(src, prov, src_engine.checkpoint_suffix)
+        except (OSError, ValueError) as exc:
+            return f"start_from {sid}/{fname}: no end state at {src} ({exc})"
         o = prov.get("effective_scenario", {})
         for k in ("n_flowing", "n_base", "lx", "ly", "sidewalls", "mu"):
             if o.get(k) != getattr(self.eff, k):
@@ -562,7 +583,8 @@ class _Run:
             "engine_version": st.get("engine_version") or "",
             "engine_threads": self.engine.threads,
             "seeds": {"scenario": self.eff.seed},
-            "steps": st["steps"], "wall_s": st["wall_s"], "t_end": st["t"], "t_tilt": st.get("t_tilt"),
+            "steps": st["steps"], "wall_s": st["wall_s"], "t_end": st["t"], "iter_end": st.get("iter"),
+            "t_tilt": st.get("t_tilt"),
             "t_steady": st.get("t_steady"), "t_averaged": t_avg,
             "steady_state": st.get("verdict"),
             "core": st.get("core"),

@@ -205,6 +205,36 @@ def test_predict_cost_from_committed_rates(tmp_path):
     assert none["seconds"] is None and "no committed yade" in none["basis"]
 
 
+def test_predict_cost_uses_runs_of_a_similar_size_and_the_measured_time_to_steady_state(tmp_path):
+    """Rates from committed runs within SIZE_FACTOR of the scene's spheres when there are any; the
+    flow time is the median measured t_steady of the level's committed runs of the same start kind;
+    a continued run does not settle; the resume bundle (copies of runs in progress) is no measurement."""
+    from harness.dem import cost
+
+    def commit(where, n, rate, **prov):
+        d = tmp_path / "results" / where
+        d.mkdir(parents=True)
+        (d / "provenance.json").write_text(json.dumps({
+            "engine": "yade", "steps": 1000, "wall_s": 1000 * n / rate, "fidelity": {"name": "paper"},
+            "effective_scenario": {"n_flowing": n, "n_base": 0}, **prov}))
+
+    commit("dem_quick/yade/a", 1000, 2e6)
+    commit("dem_paper/yade/b", 3600, 5e5, t_steady=300.0)
+    commit("dem_paper/yade/c", 3600, 7e5, t_steady=150.0, start_from={"scenario": "b"})
+    commit("dem_resume/yade/b/paper", 3600, 1e9, t_steady=1.0)
+    fid = fidelity.get("paper")
+    eff = fid.apply(sc_mod.get("en0.7-th26"))
+    n = eff.n_flowing + eff.n_base
+    rest = cost.predict_cost("en0.7-th26", fid, "yade", results=tmp_path / "results", bench=tmp_path / "none")
+    cont = cost.predict_cost("en0.7-th26", fid, "yade", results=tmp_path / "results", bench=tmp_path / "none",
+                             continued=True)
+    assert 3600 / cost.SIZE_FACTOR <= n <= 3600 * cost.SIZE_FACTOR
+    assert rest["particle_steps_per_s"] == pytest.approx(6e5)  # median of the two 3600-sphere runs
+    assert rest["t_simulated"] == pytest.approx(fid.settle_t_max + 300.0 + fid.avg_t_max)
+    assert cont["t_simulated"] == pytest.approx(150.0 + fid.avg_t_max)
+    assert cont["seconds"] < rest["seconds"]
+
+
 def test_predict_cost_from_the_committed_benchmarks():
     from harness.dem.cost import benchmark_rates, predict_cost
 

@@ -106,7 +106,8 @@ def _print_prediction(scs, args) -> None:
     total = 0.0
     for s in scs:
         try:
-            c = predict_cost(s, args.fidelity, args.engine)
+            c = predict_cost(s, args.fidelity, args.engine,
+                             continued=bool(args.from_dir or args.from_fidelity or args.from_scenario or args.from_engine))
         except (ValueError, OSError) as exc:
             print(f"[{s.id}/{args.fidelity}] predicted cost unknown: {exc}", file=sys.stderr)
             continue

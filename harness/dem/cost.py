@@ -33,18 +33,49 @@ def _n_particles(d: dict) -> int:
     return int(d.get("n_flowing", 0)) + int(d.get("n_base", 0))
 
 
-def committed_rates(engine: str, results: Path = RUN_RESULTS) -> list[float]:
-    """Particle-steps per wall second of every committed run of ``engine``."""
-    rates = []
+#: The resume bundle (``dem_resume/``) holds copies of runs in progress, not measurements.
+NOT_MEASUREMENTS = ("dem_resume",)
+
+
+def _committed(results: Path):
     for p in sorted(Path(results).glob("dem_*/**/provenance.json")):
+        if p.relative_to(results).parts[0] in NOT_MEASUREMENTS:
+            continue
         try:
-            d = json.loads(p.read_text())
+            yield json.loads(p.read_text())
         except (OSError, json.JSONDecodeError):
             continue
+
+
+#: Committed runs within this factor of a scene's particle number set its rate (an engine's
+#: particle-steps per second falls with the scene's size: YADE measured 1.25e6 at 1055 spheres,
+#: 0.6e6 at 3680); with none that close, every committed run of the engine does.
+SIZE_FACTOR = 1.5
+
+
+def committed_rates(engine: str, results: Path = RUN_RESULTS, n_particles: int | None = None) -> list[float]:
+    """Particle-steps per wall second of the committed runs of ``engine`` (of a similar size to
+    ``n_particles`` when there are such runs)."""
+    rates, near = [], []
+    for d in _committed(results):
         n = _n_particles(d.get("effective_scenario") or {})
         if d.get("engine") == engine and d.get("wall_s") and d.get("steps") and n:
-            rates.append(float(d["steps"]) * n / float(d["wall_s"]))
-    return rates
+            r = float(d["steps"]) * n / float(d["wall_s"])
+            rates.append(r)
+            if n_particles and 1 / SIZE_FACTOR <= n / n_particles <= SIZE_FACTOR:
+                near.append(r)
+    return near or rates
+
+
+def committed_t_steady(fidelity: str, continued: bool, results: Path = RUN_RESULTS) -> list[float]:
+    """Measured flow time to steady state of the committed runs at ``fidelity`` (any engine),
+    started from rest or from another state (``continued``)."""
+    out = []
+    for d in _committed(results):
+        if (d.get("fidelity") or {}).get("name") == fidelity and d.get("t_steady") is not None \
+                and bool(d.get("start_from")) == continued:
+            out.append(float(d["t_steady"]))
+    return out
 
 
 def benchmark_rates(engine: str, bench: Path = BENCH_RESULTS) -> list[float]:
@@ -63,10 +94,12 @@ def benchmark_rates(engine: str, bench: Path = BENCH_RESULTS) -> list[float]:
 
 
 def predict_cost(scenario, fidelity, engine="yade", *, results: Path = RUN_RESULTS,
-                 bench: Path = BENCH_RESULTS) -> dict:
+                 bench: Path = BENCH_RESULTS, continued: bool = False) -> dict:
     """Predicted {seconds, steps, seconds_max, steps_max, particle_steps_per_s, n_particles, dt,
     t_simulated, basis} of one run (see the module docstring). ``engine``: a name or an engine
-    object. ``seconds`` is None when no rate of that engine is committed."""
+    object. ``seconds`` is None when no rate of that engine is committed. ``continued``: the run
+    starts from another run's state (no settling; the time to steady state is the median measured
+    for such starts at this level, when there are any)."""
     from harness import scenarios as sc_mod
 
     name = engine if isinstance(engine, str) else engine.name
@@ -75,11 +108,14 @@ def predict_cost(scenario, fidelity, engine="yade", *, results: Path = RUN_RESUL
     eff = fid.apply(sc)
     dt = ContactParameters.from_restitution(eff.en, eff.kn, eff.mu if "friction" in eff.effects() else 0.0,
                                             eff.mu_wall).dt
-    t_typ = fid.settle_t_max + max(fid.flow_t_min, 2.0 * fid.steady_window) + fid.avg_t_max
-    t_max = fid.settle_t_max + fid.flow_t_max + fid.avg_t_max
+    settle = 0.0 if continued else fid.settle_t_max
+    measured = committed_t_steady(fid.name, continued, results)
+    t_flow = max(fid.flow_t_min, statistics.median(measured) if measured else 2.0 * fid.steady_window)
+    t_typ = settle + t_flow + fid.avg_t_max
+    t_max = settle + fid.flow_t_max + fid.avg_t_max
     steps, steps_max = int(round(t_typ / dt)), int(round(t_max / dt))
     n = eff.n_flowing + eff.n_base
-    rates, basis = committed_rates(name, results), f"median of committed {name} runs"
+    rates, basis = committed_rates(name, results, n), f"median of committed {name} runs"
     if not rates:
         rates, basis = benchmark_rates(name, bench), f"median of committed {name} benchmarks"
     out = {"steps": steps, "steps_max": steps_max, "n_particles": n, "dt": dt, "t_simulated": t_typ,
@@ -88,8 +124,10 @@ def predict_cost(scenario, fidelity, engine="yade", *, results: Path = RUN_RESUL
         return dict(out, seconds=None, seconds_max=None, particle_steps_per_s=None,
                     basis=f"no committed {name} run or benchmark to take a rate from")
     rate = statistics.median(rates)
+    flow = (f"; steady after {t_flow:.0f} (d/g)^1/2, the median of {len(measured)} committed "
+            f"{'continued' if continued else 'from-rest'} runs" if measured else "")
     return dict(out, seconds=steps * n / rate, seconds_max=steps_max * n / rate, particle_steps_per_s=rate,
-                basis=f"{basis} ({len(rates)}), {rate:.3g} particle-steps/s")
+                basis=f"{basis} ({len(rates)}), {rate:.3g} particle-steps/s{flow}")
 
 
 def format_seconds(s: float | None) -> str:

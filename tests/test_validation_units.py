@@ -333,3 +333,33 @@ def test_baseline_cache_key_follows_the_stored_parameter_sets(tmp_path, monkeypa
     f.write_text('{"a": 2}')
     assert stage_continuum.route_code("mu_i") != k1
     assert stage_continuum.route_code("bvp") == kb
+
+
+def test_energy_oscillation_separates_a_steady_series_from_an_intermittent_one():
+    import pandas as pd
+    from validation.stage_compare import energy_oscillation
+
+    rng = np.random.default_rng(0)
+    t = np.arange(0.0, 400.0, 0.2)
+    steady = pd.DataFrame({"t": t, "KE": 1e4 * (1 + 0.05 * rng.standard_normal(t.size)), "h": 15.0})
+    # bursts of +60 % KE lasting 20 (d/g)^1/2 every 100: what "intermittent oscillations" means
+    burst = 1 + 0.6 * ((t % 100) < 20)
+    swings = steady.assign(KE=steady["KE"] * burst, h=15.0 * (1 + 0.02 * burst))
+    a, b = energy_oscillation(steady, 0.0), energy_oscillation(swings, 0.0)
+    # white noise of 5 % per sample averages over 50 samples per block: CV ~ 0.05/sqrt(50) = 0.7 %
+    assert a["ke_cv"] < 0.02 and a["n_blocks"] == 40
+    assert b["ke_cv"] > 0.2 and b["ke_max_over_min"] > 1.5 and b["h_cv"] > a["h_cv"]
+    assert energy_oscillation(steady, 390.0) is None  # fewer than 4 blocks: no measure
+
+
+def test_claim_6b_needs_both_restitutions_and_reads_the_oscillation():
+    def fit(en, cv, status="ok"):
+        return {"scenario": f"en{en}-th24-walls10x22", "en": en, "theta": 24.0, "level": "standard",
+                "engine": "lammps", "status": status, "oscillation": {"ke_cv": cv, "ke_max_over_min": 1 + 3 * cv}}
+
+    assert claims.claim_sidewall_oscillation({"wall_fits": [fit(0.5, 0.02)]})["verdict"] == "not tested"
+    assert claims.claim_sidewall_oscillation({"wall_fits": [fit(0.5, 0.02), fit(0.7, 0.2)]})["verdict"] == "reproduced"
+    assert claims.claim_sidewall_oscillation({"wall_fits": [fit(0.5, 0.02), fit(0.7, 0.02)]})["verdict"] == \
+        "not reproduced"
+    assert claims.claim_sidewall_oscillation({"wall_fits": [fit(0.5, 0.02), fit(0.7, 0.02, "not_steady")]})[
+        "verdict"] == "reproduced"

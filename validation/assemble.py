@@ -179,9 +179,17 @@ def build(results: dict[str, Any], out_dir: Path) -> Path:
         png = fig_dir / "stress_ratio_walls.png"
         figures.plot_stress_ratio(png, [dict(label=f["scenario"], z=f["z"], s_over_p=f["s_over_p"], theta_deg=f["theta"],
                                              h=f["h"], l_y=f["l_y"], mu_w=f["mu_w"]) for f in fits])
-        report.write_table(out_dir, "wall_friction", [{k: f[k] for k in ("scenario", "en", "theta", "mu_w", "mu_w_se")} for f in fits])
+        wrows = [{**{k: f.get(k) for k in ("scenario", "en", "theta", "mu_w", "mu_w_se", "level", "engine", "status")},
+                  **{f"KE {k}": (f.get("oscillation") or {}).get(v) for k, v in
+                     (("block CV", "ke_cv"), ("max/min", "ke_max_over_min"))},
+                  "h block CV": (f.get("oscillation") or {}).get("h_cv")} for f in fits]
+        report.write_table(out_dir, "wall_friction", wrows)
         sections.append(("Sidewalls: s/p and μ_w (paper Fig. 9, eq. 51)", report.figure_html(png, "Spanwise-averaged core s/p with "
-                         "the fitted eq. 51.", out_dir) + report.table_html(fits, ["scenario", "en", "theta", "mu_w", "mu_w_se"])))
+                         "the fitted eq. 51.", out_dir)
+                         + "<p>level/engine: the committed run each fit comes from (a sidewall scene without data at the "
+                         "report's level uses its best committed level, named here). KE, h block CV: spread of 10 (d/g)^½ "
+                         "block means over the averaging window (oscillation, claim 6b).</p>"
+                         + report.table_html(wrows, list(wrows[0].keys()), "status")))
     else:
         sections.append(("Sidewalls: s/p and μ_w (paper Fig. 9, eq. 51)", "<p>No sidewall DEM run in this sweep.</p>"))
 

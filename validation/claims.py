@@ -179,7 +179,8 @@ def claim_wall_friction(results: Results) -> dict[str, str]:
     fits = results.get("wall_fits", [])
     if not fits:
         return _row("5", claim, "no sidewall DEM run", "not tested", "no DEM profile with sidewalls")
-    ev = "; ".join(f"{f['scenario']}: μ_w = {f['mu_w']:.3f} ± {f['mu_w_se']:.3f}" for f in fits)
+    ev = "; ".join(f"{f['scenario']}" + (f" ({f['level']}, {f['engine']})" if f.get("level") else "")
+                   + f": μ_w = {f['mu_w']:.3f} ± {f['mu_w_se']:.3f}" for f in fits)
     mus = np.array([f["mu_w"] for f in fits], float)
     ses = np.array([f["mu_w_se"] for f in fits], float)
     ok = bool(np.all(np.abs(mus - 0.15) <= np.maximum(2 * ses, 0.03)))
@@ -204,6 +205,32 @@ def claim_dem_range(results: Results) -> dict[str, str]:
                 "only the angles run were tested (24°–28°); the edges 21° and 29° and the sidewall oscillations "
                 "need longer paper-level runs; 'ordered' = the DEM flow crystallized into sliding layers "
                 "(no steady disordered flow)")
+
+
+#: Oscillation criterion of claim 6b: a run oscillates when its KE block means (10 (d/g)^½) scatter
+#: by more than this coefficient of variation. Steady flows measured here (LAMMPS en0.7-th26, no
+#: sidewalls, averaging windows at the paper, standard and quick levels) scatter by 2.0, 2.9 and
+#: 1.6 %; the paper's "intermittent oscillations" are swings of the whole flow, above that.
+OSCILLATION_CV = 0.05
+
+
+def claim_sidewall_oscillation(results: Results) -> dict[str, str]:
+    claim = ("Sidewalls at 24°: intermittent oscillations of kinetic energy and height for e_n ≥ 0.6, a steady "
+             "flow for e_n 0.5.")
+    fits = [f for f in results.get("wall_fits", []) if abs(float(f.get("theta", 0)) - 24.0) < 0.5
+            and f.get("oscillation")]
+    if not fits:
+        return _row("6b", claim, "no sidewall DEM run at 24° with an energy series", "not tested",
+                    "needs sidewall runs at 24° for e_n 0.5 and e_n ≥ 0.6")
+    osc = {f["en"]: (f["oscillation"]["ke_cv"] > OSCILLATION_CV or f.get("status") == "not_steady") for f in fits}
+    ev = "; ".join(f"e_n {f['en']:g} ({f.get('level')}, {f.get('engine')}): {f.get('status')}, KE block CV "
+                   f"{f['oscillation']['ke_cv']:.3f}, max/min {f['oscillation']['ke_max_over_min']:.2f}" for f in fits)
+    if not any(en < 0.55 for en in osc) or not any(en >= 0.55 for en in osc):
+        return _row("6b", claim, ev, "not tested", "needs both e_n 0.5 and e_n ≥ 0.6 at 24°")
+    ok = all(v == (en >= 0.55) for en, v in osc.items())
+    return _row("6b", claim, ev, "reproduced" if ok else "not reproduced",
+                f"oscillating = not steady, or KE block CV > {OSCILLATION_CV:g} (steady flows' block means "
+                "scatter by 1.6–2.9 %)")
 
 
 #: EKT routes and baselines compared region by region (fields with a meaning in every route).
@@ -335,7 +362,8 @@ def claim_existence_per_closure(results: Results, directory: Path | None = None)
 
 CLAIMS: tuple[Callable[[Results], "dict[str, str] | list[dict[str, str]]"], ...] = (
     claim_existence_full, claim_existence_algebraic, claim_measured_base, claim_dem_layers,
-    claim_scale_dependency, claim_wall_friction, claim_dem_range, claim_ekt_beats_baselines,
+    claim_scale_dependency, claim_wall_friction, claim_dem_range, claim_sidewall_oscillation,
+    claim_ekt_beats_baselines,
     claim_dem_boundaries_core, claim_existence_per_closure,
 )
 

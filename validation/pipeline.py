@@ -132,6 +132,12 @@ def _sweep(ids: list[str] | None, cfg: ValidateConfig, cache_only: bool,
         results["scenarios"][sc.id] = _scenario(cache, sc, cfg, runs, compute)
 
     results["wall_fits"] = [e["wall_fit"] for e in results["scenarios"].values() if e.get("wall_fit")]
+    from harness.dem.fidelity import ORDER as LEVELS
+
+    # sidewall scenes without data at this level: their best committed level, named as such
+    results["wall_fits"] += cmpr.committed_wall_fits(
+        everything, cfg.results_root, cfg.engines, [lv for lv in reversed(LEVELS) if lv != cfg.fidelity],
+        {f["scenario"] for f in results["wall_fits"]})
     glob = (not cache_only) and not ids
     # Paper Fig. 8: the paper's measured base values at e_n = 0.7, θ = 26° (and 28°).
     results["measured_base"] = measured_base(cache, EKTModel(en=0.7, theta_deg=26.0), cfg, **PAPER_MEASURED_BASE,

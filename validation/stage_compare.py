@@ -69,6 +69,61 @@ def committed_engine_agreement(results_root=None) -> dict[str, list[dict[str, An
     return out
 
 
+#: Block length ((d/g)^½) of the kinetic-energy block means whose spread measures oscillation.
+OSCILLATION_BLOCK = 10.0
+
+
+def energy_oscillation(energy, t_from: float, block: float = OSCILLATION_BLOCK) -> dict[str, Any] | None:
+    """Spread of a run's kinetic energy and flow height over ``block``-long block means from
+    ``t_from`` on: coefficient of variation (std/mean) of the block means and max/min ratio of
+    KE. A steady flow's block means scatter by its noise only; intermittent oscillations of a
+    confined flow (the paper's sidewall runs at 24° for e_n ≥ 0.6) show as a larger spread."""
+    if energy is None or len(energy) == 0:
+        return None
+    t = energy["t"].to_numpy(float)
+    sel = t >= t_from
+    if sel.sum() < 4:
+        return None
+    idx = np.floor((t[sel] - t[sel][0]) / block).astype(int)
+    n = idx.max() + 1
+    if n < 4:
+        return None
+    out: dict[str, Any] = {"t_from": float(t_from), "block": block, "n_blocks": int(n)}
+    for col, key in (("KE", "ke"), ("h", "h")):
+        v = energy[col].to_numpy(float)[sel]
+        means = np.array([v[idx == k].mean() for k in range(n) if np.any(idx == k)])
+        out[f"{key}_cv"] = float(np.std(means, ddof=1) / abs(np.mean(means)))
+        if key == "ke":
+            out["ke_max_over_min"] = float(means.max() / means.min()) if means.min() > 0 else math.inf
+    return out
+
+
+def committed_wall_fits(scenarios: list, results_root, engines, levels, skip: set) -> list[dict[str, Any]]:
+    """`wall_fit` (with `energy_oscillation` over the averaging window) of every sidewall scene
+    not in ``skip`` from its best committed level (``levels`` in order of preference) and engine;
+    each fit names the level, engine and run status it comes from."""
+    from . import dem_dataset
+
+    fits = []
+    for sc in scenarios:
+        if not sc.sidewalls or sc.id in skip:
+            continue
+        for lev in levels:
+            e = next((x for x in (dem_dataset.load_entry(results_root, lev, eng, sc.id) for eng in engines)
+                      if x is not None and "w1" in x.profiles), None)
+            if e is None:
+                continue
+            fit = wall_fit(sc, {"profile": e.profiles["w1"]})
+            if fit is None:
+                break
+            st = e.status
+            t_end = float(e.provenance.get("t_end") or 0.0)
+            osc = energy_oscillation(e.energy, t_end - float(st.get("t_averaged") or 0.0))
+            fits.append({**fit, "level": lev, "engine": e.engine, "status": st.get("status"), "oscillation": osc})
+            break
+    return fits
+
+
 def wall_fit(sc, dem: dict[str, Any]) -> dict[str, Any] | None:
     """μ_w from the spanwise-averaged core s/p of a sidewall run (eq. 51), with its s.e."""
     p = dem.get("profile")

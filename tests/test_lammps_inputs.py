@@ -192,3 +192,28 @@ def test_agreement_table_counts_sigmas():
     assert rows["nu_core"]["z"] == pytest.approx(2.0) and rows["nu_core"]["agree"]
     assert rows["Q_b"]["z"] == pytest.approx(5.0) and not rows["Q_b"]["agree"]
     assert rows["u_b"]["lammps"] == pytest.approx(0.15) and rows["u_core"]["z"] == pytest.approx(0.0)
+
+
+def test_agreement_table_compares_flow_heights_with_a_level_crossing_error():
+    """h where nu falls to half its core value; its se = se_nu / |dnu/dz| at h (+ grid dz/sqrt 12).
+    Two tanh surfaces 0.1 d apart with se_nu = 0.005: slope at h = 0.55 / (2 * 0.5) = 0.55 per d,
+    se_h = hypot(0.005 / 0.55, 0.01 / sqrt 12) = 0.0095 each, so the shift is 7.4 sigma."""
+    import pandas as pd
+
+    from harness.dem.agreement import agreement_table
+    from harness.dem.regions import free_surface
+
+    z = np.linspace(0, 20, 2001)
+
+    def frame(h0):
+        nu = 0.275 * (1 - np.tanh((z - h0) / 0.5))
+        cols = {"z": z, "nu": nu, "vx": z / 10, "T": np.full_like(z, 0.02), "Qz": 0 * z}
+        return pd.DataFrame({**cols, **{f"{k}_se": np.full_like(z, 0.005) for k in ("nu", "vx", "T", "Qz")}})
+
+    fa, fb = frame(15.0), frame(15.1)
+    hs = {"lammps": free_surface(z, fa["nu"].to_numpy()), "yade": free_surface(z, fb["nu"].to_numpy())}
+    row = {r["quantity"]: r for r in agreement_table({"lammps": fa, "yade": fb}, hs)}["h"]
+    se = math.hypot(0.005 / 0.55, 0.01 / math.sqrt(12))
+    assert row["lammps_se"] == pytest.approx(se, rel=0.02)
+    assert row["difference"] == pytest.approx(-0.1, abs=0.011)
+    assert abs(row["z"]) == pytest.approx(0.1 / (math.sqrt(2) * se), rel=0.12) and not row["agree"]

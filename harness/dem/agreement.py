@@ -9,8 +9,9 @@ time means (``*_se`` columns of the coarse-grained profiles). The flow height h 
 are those of `harness.dem.regions` (h where nu falls to half its core value, the core between
 3 d layers at the base and the top); a core value is the mean over the core points and its se
 the largest se there (conservative: neighbouring points are correlated through the kernel).
-u_b and Q_b are the profiles at z_b = 1.5 (eqs. 39-40), linearly interpolated. ``agree`` is
-|difference| <= 3 sigma.
+u_b and Q_b are the profiles at z_b = 1.5 (eqs. 39-40), linearly interpolated. The flow height's
+se is the level-crossing error se_nu(h) / |dnu/dz(h)| with the grid's resolution dz/sqrt(12)
+added in quadrature (h is a grid point). ``agree`` is |difference| <= 3 sigma.
 """
 
 from __future__ import annotations
@@ -36,6 +37,19 @@ def _value(frame, col: str, name: str, h: float) -> tuple[float, float]:
     return float(np.interp(Z_B, z, v)), float(np.interp(Z_B, z, se))
 
 
+def _height_se(frame, h: float) -> float:
+    z = np.asarray(frame["z"], float)
+    nu = np.asarray(frame["nu"], float)
+    if not math.isfinite(h) or "nu_se" not in frame or z.size < 3:
+        return math.nan
+    i = int(np.argmin(np.abs(z - h)))
+    lo, hi = max(i - 1, 0), min(i + 1, z.size - 1)
+    slope = (nu[hi] - nu[lo]) / (z[hi] - z[lo])
+    se_nu = float(np.asarray(frame["nu_se"], float)[i])
+    dz = float(np.median(np.diff(z)))
+    return math.hypot(se_nu / abs(slope), dz / math.sqrt(12.0)) if slope != 0 else math.inf
+
+
 def agreement_table(frames: dict, heights: dict | None = None, n_sigma: float = 3.0) -> list[dict]:
     """Rows {quantity, <engine>: value, <engine>_se, difference, sigma, z, agree} for two engines.
 
@@ -55,6 +69,12 @@ def agreement_table(frames: dict, heights: dict | None = None, n_sigma: float = 
         z = diff / sig if sig > 0 else math.inf if diff else 0.0
         rows.append({"quantity": name, a: va, f"{a}_se": sa, b: vb, f"{b}_se": sb, "difference": diff,
                      "sigma": sig, "z": z, "agree": bool(abs(z) <= n_sigma) if math.isfinite(sig) else None})
+    ha, hb = heights[a], heights[b]
+    sa, sb = _height_se(frames[a], ha), _height_se(frames[b], hb)
+    sig = math.hypot(sa, sb)
+    z = (ha - hb) / sig if sig > 0 else math.inf if ha != hb else 0.0
+    rows.append({"quantity": "h", a: ha, f"{a}_se": sa, b: hb, f"{b}_se": sb, "difference": ha - hb, "sigma": sig,
+                 "z": z, "agree": bool(abs(z) <= n_sigma) if math.isfinite(sig) else None})
     return rows
 
 

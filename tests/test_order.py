@@ -176,3 +176,15 @@ def test_a_run_without_snapshots_that_is_not_ordered_is_refused(tmp_path):
     (d / "status.json").write_text(json.dumps({"status": "ok"}))
     with pytest.raises(ValueError, match="no snapshots"):
         dem_dataset.export_run(d, tmp_path / "results", log=lambda m: None)
+
+
+def test_a_crystallized_run_is_no_start_for_a_continuation(tmp_path):
+    from harness.dem import fidelity as fid_mod
+    from harness.dem.lifecycle import run_scenario
+
+    fid = fid_mod.get("smoke").with_(settle_t_max=1.0, segment_t=2.0, flow_t_min=4.0, flow_t_max=40.0,
+                                     steady_window=4.0)
+    eng = LayeringEngine(t_order=7.0)
+    assert run_scenario("en0.7-th24", fid, root=tmp_path, engine=eng, progress=False).status == "ordered"
+    r = run_scenario("en0.6-th24", fid, root=tmp_path, engine=eng, progress=False, start_from=("en0.7-th24", fid.name))
+    assert r.status == "invalid_input" and "crystallized" in r.message

@@ -333,6 +333,9 @@ class _Run:
         except (OSError, json.JSONDecodeError):
             return f"start_from {src}: no finished run there (no readable provenance.json)"
         sid, fname = prov.get("scenario"), (prov.get("fidelity") or {}).get("name")
+        if prov.get("status") == "ordered":
+            return (f"start_from {sid}/{fname}: that run crystallized into sliding layers (status ordered); a "
+                    "continuation would start from its layered state: start from rest or from a disordered run")
         try:
             sst = json.loads((src / "state.json").read_text()) if (src / "state.json").exists() else \
                 committed_state(src, prov, src_engine.checkpoint_suffix)

@@ -597,3 +597,15 @@ if __name__ == "__main__":  # print the scenario-matrix table of docs/bad_input.
             m = m[:137] + "..."
         print(f"| {c['field']} | {c['kind']}: `{c['value']}` | {outcome} | {m} | {'pass' if not probs else 'FAIL: ' + '; '.join(probs)} |")
     print(f"\n{sum(1 for r in rows if not r[3])} of {len(rows)} pass")
+
+
+@pytest.mark.parametrize("argv, says", [
+    (["--engine", "lammps", "--from-engine", "lammps"], "own engine"),
+    (["--from-dir", "x", "--from-scenario", "en0.5-th26"], "cannot be combined"),
+])
+def test_contradictory_start_options_are_refused_before_anything_runs(tmp_path, capsys, argv, says):
+    from harness import cli
+
+    rc = cli.main(["run", "en0.7-th26", "--fidelity", "smoke", "--root", str(tmp_path / "runs"), *argv])
+    assert rc == 2 and says in capsys.readouterr().err
+    assert not (tmp_path / "runs").exists()

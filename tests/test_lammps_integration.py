@@ -129,7 +129,7 @@ def test_every_flowing_segment_end_is_checked_for_layering(smoke_run, tmp_path):
     n_flowing = json.loads((run / "provenance.json").read_text())["effective_scenario"]["n_flowing"]
     assert z.size == n_flowing  # every flowing sphere, none of the glued base
     again = order.layering(z)
-    assert again.psi == pytest.approx(r.layering["psi"], abs=1e-5)  # dumps carry 6 decimals
+    assert again.psi == pytest.approx(r.layering["psi"], rel=1e-12)  # the same restart file, read twice
     assert again.n_core == r.layering["n_core"]
     assert r.status != "ordered"  # a smoke chute at 26 deg is a disordered flow
 

@@ -26,9 +26,8 @@ def layered(n, spacing, noise, rng, z0=1.5, depth=16.0):
 @given(seed=st.integers(0, 10_000), n=st.integers(500, 4000))
 @settings(max_examples=40, deadline=None)
 def test_uncorrelated_heights_are_not_ordered(seed, n):
-    # N independent uniform heights: |<exp(ikz)>| ~ Rayleigh of mean (pi/4N)^1/2 <= 0.04, so its
-    # maximum over 161 spacings stays far below 0.5 (P(> 0.15) < 161 exp(-0.15^2 N) < 1e-3 at N = 500
-    # core spheres of the ~ 70 % of n that fall in the core).
+    # N independent uniform heights: |<exp(ikz)>| is Rayleigh with P(> x) = exp(-N x^2); n = 500
+    # puts N ~ 300 in the core, so even over 161 spacings P(max > 0.2) < 161 exp(-0.2^2 300) = 1e-3.
     z = np.random.default_rng(seed).uniform(0.5, 18.0, n)
     lay = order.layering(z)
     assert 0.0 <= lay.psi < 0.2 and not lay.ordered
@@ -55,9 +54,11 @@ def test_jitter_reduces_psi_as_a_gaussian_debye_waller_factor():
 
 def test_the_layering_next_to_the_base_and_the_surface_does_not_count():
     rng = np.random.default_rng(1)
-    wall = layered(800, 0.9, 0.02, rng, z0=1.5, depth=2.5)  # ordered only within 3 d of the base
-    bulk = rng.uniform(1.0, 18.0, 2500)
-    assert order.layering(np.concatenate([wall, bulk])).psi < 0.2
+    wall = layered(1500, 0.9, 0.02, rng, z0=1.5, depth=2.5)  # ordered only within 3 d of the base
+    z = np.concatenate([wall, rng.uniform(1.0, 18.0, 2500)])
+    assert order.layering(z).psi < 0.2
+    # the same heights with the core reaching down to the base: the wall layers dominate
+    assert order.layering(z, base_top=-2.0).psi > 0.4
 
 
 def test_too_few_core_spheres_give_no_verdict_and_bad_heights_a_clear_error():
@@ -68,12 +69,25 @@ def test_too_few_core_spheres_give_no_verdict_and_bad_heights_a_clear_error():
         order.layering(np.array([1.0, np.nan] * 100))
 
 
-def test_ordered_since_needs_consecutive_checks():
+def test_ordered_since_needs_consecutive_checks_over_a_time_span():
     s = [dict(t=10, ordered=True), dict(t=20, ordered=False), dict(t=30, ordered=True)]
     assert order.ordered_since(s) is None
     s.append(dict(t=40, ordered=True))
-    assert order.ordered_since(s) == 30
+    assert order.ordered_since(s, span=0.0) == 30  # two consecutive checks
+    assert order.ordered_since(s) is None  # 10 < ORDERED_SPAN = 30
+    s += [dict(t=50, ordered=True), dict(t=60, ordered=True)]
+    assert order.ordered_since(s) == 30  # 30 ... 60 all ordered
     assert order.ordered_since([]) is None
+    assert order.ordered_since([dict(t=0, ordered=True), dict(t=100, ordered=True)], checks=3) is None
+
+
+def ordering_fidelity():
+    """Stand-in lifecycle settings: segments of 2 (d/g)^1/2, room for the ordered span (30) in
+    either the flow or the averaging phase, and an averaging tolerance no run reaches early."""
+    from harness.dem import fidelity as fid_mod
+
+    return fid_mod.get("smoke").with_(settle_t_max=1.0, segment_t=2.0, flow_t_min=4.0, flow_t_max=80.0,
+                                      steady_window=4.0, avg_t_max=80.0, avg_tol=1e-6)
 
 
 class LayeringEngine(Engine):
@@ -99,7 +113,9 @@ class LayeringEngine(Engine):
         return "0" * 64
 
     def run_segment(self, script, control, workdir, log_path, timeout_s=None, on_progress=None):
-        t0 = json.loads(Path(control["load"]).read_text())["t"] if control["action"] == "continue" else 0.0
+        self.actions = getattr(self, "actions", []) + [control["action"]]
+        t0 = {"continue": lambda: json.loads(Path(control["load"]).read_text())["t"],
+              "import": lambda: float(control["state_t"])}.get(control["action"], lambda: 0.0)()
         t1 = float(control["t_end"])
         ts = np.linspace(t0, t1, 11)[1:]
         rows = ["t,KE,h,u_mean,steps"] + [f"{t},{100.0},{15.0},{3.0},{int(t * 100)}" for t in ts]
@@ -118,16 +134,15 @@ def test_a_run_that_crystallizes_is_stopped_and_classified_ordered(tmp_path):
     from harness.dem import fidelity as fid_mod
     from harness.dem.lifecycle import run_scenario
 
-    fid = fid_mod.get("smoke").with_(settle_t_max=1.0, segment_t=2.0, flow_t_min=4.0, flow_t_max=40.0,
-                                     steady_window=4.0)
+    fid = ordering_fidelity()
     r = run_scenario("en0.7-th24", fid, root=tmp_path, engine=LayeringEngine(t_order=7.0), progress=False)
     assert r.status == "ordered", r.message
     assert r.layering["ordered"] and r.layering["psi"] > 0.8
-    # flow checks at t = 3, 5, 7 are disordered; 9 and 11 are the two consecutive ordered ones
-    assert r.layering["t_ordered"] == pytest.approx(9.0)
-    assert r.n_snapshots == 0 and "crystallized" in r.message
+    # checks every 2 from t = 3: 3, 5, 7 disordered, ordered from 9; called once 9 ... 39 spans 30
+    assert r.layering["t_ordered"] == pytest.approx(9.0) and r.layering["t"] == pytest.approx(39.0)
+    assert "crystallized" in r.message
     prov = json.loads((Path(r.result_dir) / "provenance.json").read_text())
-    assert prov["status"] == "ordered" and len(prov["layering"]) == 5 and prov["t_ordered"] == pytest.approx(9.0)
+    assert prov["status"] == "ordered" and len(prov["layering"]) == 19 and prov["t_ordered"] == pytest.approx(9.0)
     assert not list((Path(r.result_dir) / "segments").glob("*.end_z.npy"))  # read, recorded, removed
 
 
@@ -148,15 +163,14 @@ def test_an_ordered_run_is_exported_without_profiles_and_listed_in_the_catalog(t
     from harness.dem.lifecycle import run_scenario
     from validation import dem_dataset, stage_compare
 
-    fid = fid_mod.get("smoke").with_(settle_t_max=1.0, segment_t=2.0, flow_t_min=4.0, flow_t_max=40.0,
-                                     steady_window=4.0)
+    fid = ordering_fidelity()
     r = run_scenario("en0.7-th24", fid, root=tmp_path / "runs", engine=LayeringEngine(t_order=7.0), progress=False)
     assert r.status == "ordered"
     dest = tmp_path / "results" / dem_dataset.VARIANTS_DIR / "from_rest"
     entry = dem_dataset.export_run(r.result_dir, dest, log=lambda m: None)
     assert not list(entry.glob("profiles_*.csv"))
     v = json.loads((entry / "verdicts.json").read_text())
-    assert v["status"] == "ordered" and v["t_ordered"] == pytest.approx(9.0) and len(v["layering"]) == 5
+    assert v["status"] == "ordered" and v["t_ordered"] == pytest.approx(9.0) and len(v["layering"]) == 19
     cat = dem_dataset.catalog(tmp_path / "results")
     (row,) = cat["rows"]
     assert row["set"] == "from_rest" and row["status"] == "ordered" and row["psi_z"] > 0.8
@@ -182,9 +196,54 @@ def test_a_crystallized_run_is_no_start_for_a_continuation(tmp_path):
     from harness.dem import fidelity as fid_mod
     from harness.dem.lifecycle import run_scenario
 
-    fid = fid_mod.get("smoke").with_(settle_t_max=1.0, segment_t=2.0, flow_t_min=4.0, flow_t_max=40.0,
-                                     steady_window=4.0)
+    fid = ordering_fidelity()
     eng = LayeringEngine(t_order=7.0)
     assert run_scenario("en0.7-th24", fid, root=tmp_path, engine=eng, progress=False).status == "ordered"
     r = run_scenario("en0.6-th24", fid, root=tmp_path, engine=eng, progress=False, start_from=("en0.7-th24", fid.name))
     assert r.status == "invalid_input" and "crystallized" in r.message
+
+
+class Exporter(LayeringEngine):
+    """A source engine that can hand its end state to another engine."""
+
+    name = "src"
+
+    def export_state(self, checkpoint, out, workdir):
+        t = json.loads(Path(checkpoint).read_text())["t"]
+        np.savez(out, pos=np.zeros((1, 3)), vel=np.zeros((1, 3)), omega=np.zeros((1, 3)), fixed=np.zeros(1, bool))
+        return {"t": t, "step": int(t * 100)}
+
+
+class Importer(LayeringEngine):
+    """A target engine that imports states; its first segment can be made to time out."""
+
+    name = "dst"
+    imports_state = True
+
+    def __init__(self, fail_first: bool):
+        super().__init__(t_order=1e9)
+        self.fail_first = fail_first
+
+    def run_segment(self, script, control, workdir, log_path, timeout_s=None, on_progress=None):
+        if self.fail_first:
+            self.fail_first = False
+            return SegmentResult(False, "timeout", "killed", {}, None, 0.0)
+        return super().run_segment(script, control, workdir, log_path, timeout_s, on_progress)
+
+
+def test_a_cross_engine_start_killed_in_its_first_segment_resumes_from_the_imported_state(tmp_path):
+    from harness.dem.lifecycle import run_scenario
+
+    fid = ordering_fidelity().with_(flow_t_max=6.0, avg_t_min=2.0, avg_t_max=2.0)
+    src = run_scenario("en0.7-th26", fid, root=tmp_path, engine=Exporter(t_order=1e9), progress=False)
+    assert src.status in ("ok", "not_steady"), src.message
+    t_src = json.loads((Path(src.result_dir) / "state.json").read_text())["t"]
+    first = run_scenario("en0.7-th26", fid, root=tmp_path, engine=Importer(fail_first=True), progress=False,
+                         start_from=("en0.7-th26", fid.name), start_engine=Exporter(t_order=1e9))
+    assert first.status == "failed" and first.failure == "timeout"
+    again = Importer(fail_first=False)
+    r = run_scenario("en0.7-th26", fid, root=tmp_path, engine=again, progress=False)  # no start given again
+    assert r.status in ("ok", "not_steady"), r.message
+    assert again.actions[0] == "import"  # not a fresh build from rest
+    prov = json.loads((Path(r.result_dir) / "provenance.json").read_text())
+    assert prov["start_from"]["engine"] == "src" and prov["t_tilt"] == pytest.approx(t_src) and prov["resumes"] == 1

@@ -231,9 +231,9 @@ def test_committed_entry_is_verified_by_its_manifest(tmp_path):
 def test_legacy_quick_entries_stay_readable():
     from validation import dem_dataset
 
-    e = dem_dataset.load_entry(dem_dataset.RESULTS_DIR, "quick", "yade", "en0.7-th26")
+    e = dem_dataset.load_entry(dem_dataset.RESULTS_DIR, "quick", "yade", "en0.5-th26")
     assert e is not None and e.legacy and e.status["status"] == "ok" and not e.profiles
-    assert ("quick", "yade", "en0.7-th26") in dem_dataset.list_entries()
+    assert ("quick", "yade", "en0.5-th26") in dem_dataset.list_entries()
 
 
 def test_dem_ladder_differences_from_the_paper_level(tmp_path):
@@ -345,21 +345,28 @@ def test_energy_oscillation_separates_a_steady_series_from_an_intermittent_one()
     # bursts of +60 % KE lasting 20 (d/g)^1/2 every 100: what "intermittent oscillations" means
     burst = 1 + 0.6 * ((t % 100) < 20)
     swings = steady.assign(KE=steady["KE"] * burst, h=15.0 * (1 + 0.02 * burst))
-    a, b = energy_oscillation(steady, 0.0), energy_oscillation(swings, 0.0)
+    # a flow accelerating steadily by 50 % over the window: a drift, not an oscillation
+    drift = steady.assign(KE=steady["KE"] * (1 + 0.5 * t / 400))
+    a, b, c = (energy_oscillation(x, 0.0) for x in (steady, swings, drift))
     # white noise of 5 % per sample averages over 50 samples per block: CV ~ 0.05/sqrt(50) = 0.7 %
-    assert a["ke_cv"] < 0.02 and a["n_blocks"] == 40
+    assert a["ke_cv"] < 0.02 and a["n_blocks"] == 39  # 399.8 long: 39 whole blocks, the rest dropped
     assert b["ke_cv"] > 0.2 and b["ke_max_over_min"] > 1.5 and b["h_cv"] > a["h_cv"]
-    assert energy_oscillation(steady, 390.0) is None  # fewer than 4 blocks: no measure
+    assert c["ke_cv"] < 0.02 and c["ke_trend"] == pytest.approx(0.5 / 1.25, rel=0.1)
+    assert energy_oscillation(steady, 370.0) is None  # fewer than 4 whole blocks: no measure
 
 
-def test_claim_6b_needs_both_restitutions_and_reads_the_oscillation():
-    def fit(en, cv, status="ok"):
+def test_claim_6b_needs_both_restitutions_and_reads_the_outcome_of_each_run():
+    def run(en, cv, status="ok"):
         return {"scenario": f"en{en}-th24-walls10x22", "en": en, "theta": 24.0, "level": "standard",
                 "engine": "lammps", "status": status, "oscillation": {"ke_cv": cv, "ke_max_over_min": 1 + 3 * cv}}
 
-    assert claims.claim_sidewall_oscillation({"wall_fits": [fit(0.5, 0.02)]})["verdict"] == "not tested"
-    assert claims.claim_sidewall_oscillation({"wall_fits": [fit(0.5, 0.02), fit(0.7, 0.2)]})["verdict"] == "reproduced"
-    assert claims.claim_sidewall_oscillation({"wall_fits": [fit(0.5, 0.02), fit(0.7, 0.02)]})["verdict"] == \
-        "not reproduced"
-    assert claims.claim_sidewall_oscillation({"wall_fits": [fit(0.5, 0.02), fit(0.7, 0.02, "not_steady")]})[
-        "verdict"] == "reproduced"
+    def verdict(*runs):
+        return claims.claim_sidewall_oscillation({"sidewall_runs": list(runs)})["verdict"]
+
+    assert verdict(run(0.5, 0.02)) == "not tested"
+    assert verdict(run(0.5, 0.02), run(0.7, 0.2)) == "reproduced"
+    assert verdict(run(0.5, 0.02), run(0.7, 0.02)) == "not reproduced"
+    assert verdict(run(0.5, 0.02), run(0.7, 0.02, "not_steady")) == "reproduced"
+    # a crystallized e_n 0.5 flow is not the steady flow the claim names
+    row = claims.claim_sidewall_oscillation({"sidewall_runs": [run(0.5, 0.02, "ordered"), run(0.7, 0.2)]})
+    assert row["verdict"] == "not reproduced" and "crystallized" in row["evidence"]

@@ -207,30 +207,40 @@ def claim_dem_range(results: Results) -> dict[str, str]:
                 "(no steady disordered flow)")
 
 
-#: Oscillation criterion of claim 6b: a run oscillates when its KE block means (10 (d/g)^½) scatter
-#: by more than this coefficient of variation. Steady flows measured here (LAMMPS en0.7-th26, no
-#: sidewalls, averaging windows at the paper, standard and quick levels) scatter by 2.0, 2.9 and
-#: 1.6 %; the paper's "intermittent oscillations" are swings of the whole flow, above that.
+#: Oscillation criterion of claim 6b: a run oscillates when its KE block means (10 (d/g)^½, about
+#: their linear trend) scatter by more than this coefficient of variation. Steady flows measured
+#: here (LAMMPS en0.7-th26, 3500 spheres, no sidewalls, averaging windows at the paper, standard
+#: and quick levels) scatter by 2.0, 2.9 and 1.6 % before detrending; the sidewall scenes'
+#: 3056 spheres change that noise by (3500/3056)^½ = 1.07. The paper's "intermittent
+#: oscillations" are swings of the whole flow, above 5 %.
 OSCILLATION_CV = 0.05
 
 
 def claim_sidewall_oscillation(results: Results) -> dict[str, str]:
     claim = ("Sidewalls at 24°: intermittent oscillations of kinetic energy and height for e_n ≥ 0.6, a steady "
              "flow for e_n 0.5.")
-    fits = [f for f in results.get("wall_fits", []) if abs(float(f.get("theta", 0)) - 24.0) < 0.5
-            and f.get("oscillation")]
-    if not fits:
-        return _row("6b", claim, "no sidewall DEM run at 24° with an energy series", "not tested",
+    runs = [r for r in results.get("sidewall_runs", []) if abs(float(r.get("theta", 0)) - 24.0) < 0.5]
+    if not runs:
+        return _row("6b", claim, "no sidewall DEM run at 24°", "not tested",
                     "needs sidewall runs at 24° for e_n 0.5 and e_n ≥ 0.6")
-    osc = {f["en"]: (f["oscillation"]["ke_cv"] > OSCILLATION_CV or f.get("status") == "not_steady") for f in fits}
-    ev = "; ".join(f"e_n {f['en']:g} ({f.get('level')}, {f.get('engine')}): {f.get('status')}, KE block CV "
-                   f"{f['oscillation']['ke_cv']:.3f}, max/min {f['oscillation']['ke_max_over_min']:.2f}" for f in fits)
-    if not any(en < 0.55 for en in osc) or not any(en >= 0.55 for en in osc):
+
+    def outcome(r):
+        o = r.get("oscillation") or {}
+        if r.get("status") == "ordered":
+            return "crystallized"
+        if r.get("status") == "not_steady" or o.get("ke_cv", 0.0) > OSCILLATION_CV:
+            return "oscillating"
+        return "steady" if o else "unmeasured"
+
+    got = {r["en"]: outcome(r) for r in runs}
+    ev = "; ".join(f"e_n {r['en']:g} ({r.get('level')}, {r.get('engine')}): {r.get('status')} → {got[r['en']]}"
+                   + (f", KE block CV {r['oscillation']['ke_cv']:.3f}" if r.get("oscillation") else "") for r in runs)
+    if not any(en < 0.55 for en in got) or not any(en >= 0.55 for en in got):
         return _row("6b", claim, ev, "not tested", "needs both e_n 0.5 and e_n ≥ 0.6 at 24°")
-    ok = all(v == (en >= 0.55) for en, v in osc.items())
+    ok = all(v == ("oscillating" if en >= 0.55 else "steady") for en, v in got.items())
     return _row("6b", claim, ev, "reproduced" if ok else "not reproduced",
-                f"oscillating = not steady, or KE block CV > {OSCILLATION_CV:g} (steady flows' block means "
-                "scatter by 1.6–2.9 %)")
+                f"oscillating = not steady, or KE block CV about the trend > {OSCILLATION_CV:g} (steady flows: "
+                "1.6–2.9 %); crystallized = the flow ordered into sliding layers (neither)")
 
 
 #: EKT routes and baselines compared region by region (fields with a meaning in every route).

@@ -27,6 +27,7 @@ import json
 import math
 import os
 import shutil
+import subprocess
 import tempfile
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -96,6 +97,12 @@ def layering_history(run_dir: str | Path, engine: str) -> pd.DataFrame:
     run_dir = Path(run_dir)
     rows = []
     eng = None
+    try:
+        n_base = int((json.loads((run_dir / "provenance.json").read_text()).get("effective_scenario") or {})
+                     .get("n_base", 1))
+    except (OSError, ValueError):
+        n_base = 1
+    top = order.base_top(n_base)
     if engine == "lammps":
         from harness.dem.lammps import LammpsEngine
 
@@ -105,15 +112,15 @@ def layering_history(run_dir: str | Path, engine: str) -> pd.DataFrame:
             for ck in sorted((run_dir / "checkpoints").glob("ckpt_*")):
                 try:
                     t, z = eng.checkpoint_heights(ck, Path(w))
-                except (ValueError, OSError):
-                    continue
-                rows.append(dict(source="checkpoint", t=t, **_lay_row(order.layering(z))))
+                except (ValueError, OSError, subprocess.SubprocessError):
+                    continue  # an unreadable checkpoint is one missing point of the history
+                rows.append(dict(source="checkpoint", t=t, **_lay_row(order.layering(z, top))))
     for sp in snapshots(run_dir):
         try:
             s = load_snapshot(sp)
         except ValueError:
             continue
-        rows.append(dict(source="snapshot", t=float(s.time), **_lay_row(order.layering(s.pos[~s.fixed, 2]))))
+        rows.append(dict(source="snapshot", t=float(s.time), **_lay_row(order.layering(s.pos[~s.fixed, 2], top))))
     cols = ["source", "t", "psi", "spacing", "n_core", "ordered"]
     return pd.DataFrame(rows, columns=cols).sort_values("t", kind="stable").reset_index(drop=True)
 
@@ -215,7 +222,9 @@ def export_run(run_dir: str | Path, dest: str | Path = RESULTS_DIR, log: Callabl
     stage = Path(tempfile.mkdtemp(dir=final.parent, prefix=f".{sid}.export."))
     try:
         names = []
-        if snapshots(run_dir):
+        if status.get("status") == "ordered":
+            log(f"dem-export {engine}/{sid}/{fid}: crystallized (ordered): records and series only, no profiles")
+        elif snapshots(run_dir):
             log(f"dem-export {engine}/{sid}/{fid}: coarse-graining {len(snapshots(run_dir))} snapshots at w = 1, "
                 "1 (eq. 17), 0.1")
             profiles = coarse_grain_run(run_dir, bool(eff.get("sidewalls", False)), float(eff.get("lz", 60.0)))

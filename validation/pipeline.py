@@ -131,13 +131,15 @@ def _sweep(ids: list[str] | None, cfg: ValidateConfig, cache_only: bool,
             cfg.log(f"[{n}/{len(everything)}] {sc.id}" + ("" if compute else " (from cache)"))
         results["scenarios"][sc.id] = _scenario(cache, sc, cfg, runs, compute)
 
-    results["wall_fits"] = [e["wall_fit"] for e in results["scenarios"].values() if e.get("wall_fit")]
     from harness.dem.fidelity import ORDER as LEVELS
 
-    # sidewall scenes without data at this level: their best committed level, named as such
-    results["wall_fits"] += cmpr.committed_wall_fits(
-        everything, cfg.results_root, cfg.engines, [lv for lv in reversed(LEVELS) if lv != cfg.fidelity],
-        {f["scenario"] for f in results["wall_fits"]})
+    # every sidewall scene's run at the best committed level from this sweep's down (named as such)
+    levels = [lv for lv in reversed(LEVELS) if LEVELS.index(lv) <= LEVELS.index(cfg.fidelity)]
+    results["sidewall_runs"] = guard("sidewall_runs", "all", lambda: {"runs": cmpr.sidewall_runs(
+        everything, cfg.results_root, cfg.engines, levels)}, cfg.log).get("runs", [])
+    fitted = {e["wall_fit"]["scenario"] for e in results["scenarios"].values() if e.get("wall_fit")}
+    results["wall_fits"] = [e["wall_fit"] for e in results["scenarios"].values() if e.get("wall_fit")] + [
+        r for r in results["sidewall_runs"] if "mu_w" in r and r["scenario"] not in fitted]
     glob = (not cache_only) and not ids
     # Paper Fig. 8: the paper's measured base values at e_n = 0.7, θ = 26° (and 28°).
     results["measured_base"] = measured_base(cache, EKTModel(en=0.7, theta_deg=26.0), cfg, **PAPER_MEASURED_BASE,
@@ -153,6 +155,7 @@ def _sweep(ids: list[str] | None, cfg: ValidateConfig, cache_only: bool,
         for e in cfg.engines:
             results["dem_ladder"] += dem_ladder(cache, everything, ORDER, cfg.for_engine(e))
         results["cost"] += ladder_cost_rows(results["dem_ladder"])
-    results["dem_catalog"] = dem_dataset.catalog(cfg.results_root)
-    results["engine_agreement_committed"] = cmpr.committed_engine_agreement(cfg.results_root)
+    results["dem_catalog"] = guard("dem_catalog", "all", lambda: dem_dataset.catalog(cfg.results_root), cfg.log)
+    results["engine_agreement_committed"] = guard("engine_agreement_committed", "all",
+                                                  lambda: cmpr.committed_engine_agreement(cfg.results_root), cfg.log)
     return results

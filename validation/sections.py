@@ -79,9 +79,11 @@ def dem_data_set(results: dict[str, Any], out_dir: Path) -> tuple[str, str]:
     if not rows:
         return title, _missing("no committed DEM entries (validation/results/dem_<level>/<engine>/<scenario>/, "
                                "`harness dem-export`)")
+    from harness.dem import order
+
     body = ("<p>One row per committed run: <code>ordered</code> = the flow crystallized into sliding layers "
-            "(layering order ψ<sub>z</sub> ≥ 0.5 at consecutive checks, <code>harness.dem.order</code>) and was "
-            "stopped, not averaged; <code>set</code> names a variant that answers a side question (e.g. a "
+            f"(layering order ψ<sub>z</sub> ≥ {order.ORDERED_PSI:g} at every check over ≥ {order.ORDERED_SPAN:g} "
+            "(d/g)<sup>½</sup>, <code>harness.dem.order</code>) and was stopped, not averaged; <code>set</code> names a variant that answers a side question (e.g. a "
             "continuation path) and never stands in for a scene's entry. Core values: time means over the "
             "averaging snapshots, relative s.e. by blocking.</p>"
             + report.table_html(rows, _cols(rows, ("set", "level", "engine", "scenario", "status")), "status"))
@@ -103,9 +105,14 @@ def engine_agreement_committed(results: dict[str, Any], out_dir: Path) -> tuple[
     report.write_table(out_dir, "engine_cost_committed", cost)
     if not rows:
         return title, _missing("no level and scenario with committed entries from both engines")
-    return title, ("<p>Same particles: the YADE run started from LAMMPS's steady end state (exported and imported; "
-                   "contacts start afresh), then passed its own steady-state test before averaging. z = Δ/σ, "
-                   "σ = (se_A² + se_B²)^½; agree: |z| ≤ 3.</p>"
+    starts = "; ".join(f"{r['level']} {r['scenario']} {r['engine']}: from {r['start']}" for r in
+                       (results.get("dem_catalog") or {}).get("rows", [])
+                       if r.get("set") == "main" and (r["level"], r["scenario"]) in {(x["level"], x["scenario"])
+                                                                                     for x in rows})
+    return title, ("<p>Each pair's runs and where they started (a state exported from one engine and imported by "
+                   f"the other keeps the particles, the contacts start afresh): {html.escape(starts)}. Each run "
+                   "passed its own steady-state test before averaging. z = Δ/σ, σ = (se_A² + se_B²)^½; agree: "
+                   "|z| ≤ 3.</p>"
                    + report.table_html(rows, _cols(rows, ("level", "scenario", "quantity", "steady")))
                    + "<h3>Cost of the paired runs</h3>" + report.table_html(cost, _cols(cost, ("level", "scenario", "engine"))))
 

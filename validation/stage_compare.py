@@ -75,53 +75,60 @@ OSCILLATION_BLOCK = 10.0
 
 def energy_oscillation(energy, t_from: float, block: float = OSCILLATION_BLOCK) -> dict[str, Any] | None:
     """Spread of a run's kinetic energy and flow height over ``block``-long block means from
-    ``t_from`` on: coefficient of variation (std/mean) of the block means and max/min ratio of
-    KE. A steady flow's block means scatter by its noise only; intermittent oscillations of a
-    confined flow (the paper's sidewall runs at 24° for e_n ≥ 0.6) show as a larger spread."""
+    ``t_from`` on: coefficient of variation (std/mean) of the block means about their linear
+    trend (a steadily accelerating flow is a drift, not an oscillation; the trend's relative
+    change over the window is ``ke_trend``), and the max/min ratio of the KE block means. Only
+    whole blocks count. A steady flow's block means scatter by its noise only; intermittent
+    oscillations of a confined flow (the paper's sidewall runs at 24° for e_n ≥ 0.6) scatter more."""
     if energy is None or len(energy) == 0:
         return None
     t = energy["t"].to_numpy(float)
     sel = t >= t_from
     if sel.sum() < 4:
         return None
-    idx = np.floor((t[sel] - t[sel][0]) / block).astype(int)
-    n = idx.max() + 1
+    ts = t[sel]
+    n = int(np.floor((ts[-1] - ts[0]) / block + 1e-9))
     if n < 4:
         return None
-    out: dict[str, Any] = {"t_from": float(t_from), "block": block, "n_blocks": int(n)}
+    idx = np.floor((ts - ts[0]) / block).astype(int)
+    out: dict[str, Any] = {"t_from": float(t_from), "block": block, "n_blocks": n}
+    centres = ts[0] + block * (np.arange(n) + 0.5)
     for col, key in (("KE", "ke"), ("h", "h")):
         v = energy[col].to_numpy(float)[sel]
-        means = np.array([v[idx == k].mean() for k in range(n) if np.any(idx == k)])
-        out[f"{key}_cv"] = float(np.std(means, ddof=1) / abs(np.mean(means)))
+        means = np.array([v[idx == k].mean() for k in range(n)])
+        fit = np.polyval(np.polyfit(centres, means, 1), centres)
+        out[f"{key}_cv"] = float(np.std(means - fit, ddof=2) / abs(np.mean(means)))
         if key == "ke":
+            out["ke_trend"] = float((fit[-1] - fit[0]) / abs(np.mean(means)))
             out["ke_max_over_min"] = float(means.max() / means.min()) if means.min() > 0 else math.inf
     return out
 
 
-def committed_wall_fits(scenarios: list, results_root, engines, levels, skip: set) -> list[dict[str, Any]]:
-    """`wall_fit` (with `energy_oscillation` over the averaging window) of every sidewall scene
-    not in ``skip`` from its best committed level (``levels`` in order of preference) and engine;
-    each fit names the level, engine and run status it comes from."""
+def sidewall_runs(scenarios: list, results_root, engines, levels) -> list[dict[str, Any]]:
+    """Every sidewall scene's committed DEM run at its best level (``levels`` in order of
+    preference; smoke is no physics): status, energy oscillation over the averaging window (or
+    the flow after tilting when the run was never averaged), and μ_w (`wall_fit`) where the run
+    has profiles. Each record names the level and engine it comes from."""
     from . import dem_dataset
 
-    fits = []
+    out = []
     for sc in scenarios:
-        if not sc.sidewalls or sc.id in skip:
+        if not sc.sidewalls:
             continue
-        for lev in levels:
+        for lev in (lv for lv in levels if lv != "smoke"):
             e = next((x for x in (dem_dataset.load_entry(results_root, lev, eng, sc.id) for eng in engines)
-                      if x is not None and "w1" in x.profiles), None)
+                      if x is not None), None)
             if e is None:
                 continue
-            fit = wall_fit(sc, {"profile": e.profiles["w1"]})
-            if fit is None:
-                break
-            st = e.status
-            t_end = float(e.provenance.get("t_end") or 0.0)
-            osc = energy_oscillation(e.energy, t_end - float(st.get("t_averaged") or 0.0))
-            fits.append({**fit, "level": lev, "engine": e.engine, "status": st.get("status"), "oscillation": osc})
+            st, prov = e.status, e.provenance
+            t_end = float(prov.get("t_end") or 0.0)
+            t_from = t_end - float(st["t_averaged"]) if st.get("t_averaged") else float(prov.get("t_tilt") or 0.0)
+            rec = {"scenario": sc.id, "en": sc.en, "theta": sc.theta, "level": lev, "engine": e.engine,
+                   "status": st.get("status"), "oscillation": energy_oscillation(e.energy, t_from)}
+            fit = wall_fit(sc, {"profile": e.profiles["w1"]}) if "w1" in e.profiles else None
+            out.append({**(fit or {}), **rec})
             break
-    return fits
+    return out
 
 
 def wall_fit(sc, dem: dict[str, Any]) -> dict[str, Any] | None:

@@ -67,6 +67,12 @@ def run(args: argparse.Namespace) -> int:
     scs = [sc_mod.get(i) for i in ids]  # invalid input fails here, before anything runs
     if args.ranks < 1:
         raise ValueError(f"--ranks must be >= 1; got {args.ranks}")
+    if args.from_dir and (args.from_scenario or args.from_fidelity):
+        raise ValueError("--from-dir names the start itself; it cannot be combined with --from-scenario or "
+                         "--from-fidelity")
+    if args.from_engine == args.engine and not (args.from_dir or args.from_scenario or args.from_fidelity):
+        raise ValueError(f"--from-engine {args.from_engine} is this run's own engine: name another engine, or "
+                         "the start with --from-scenario, --from-fidelity or --from-dir")
     eng = make_engine(args.engine, args.ranks)
     if not eng.available():
         print(f"harness run: error: {eng.install_hint}", file=sys.stderr)

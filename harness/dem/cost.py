@@ -9,10 +9,12 @@ particle-steps per second). Rates come from committed measurements only, never f
 2. else the DEM benchmarks (``benchmarks/results/bench_dem.json`` for YADE, ``lammps.json``
    for LAMMPS: timed segments).
 
-The simulated time is the settle cap, the flow phase until a first steady-state test can pass
-(max(flow_t_min, 2 × steady_window): the window may double for a long correlation time) and
-averaging to its cap (``seconds``, ``steps``); ``seconds_max``/``steps_max`` is every phase at
-its cap (a flow that is never steady).
+The simulated time is the settle cap (none for a run continued from another state), the flow
+phase until steady (the median t_steady of the level's committed runs of the same start kind,
+at least flow_t_min; without such runs max(flow_t_min, 2 × steady_window)) and averaging to its
+cap (``seconds``, ``steps``). The median covers only runs that became steady, so ``seconds`` is
+a typical, not an upper, figure; ``seconds_max``/``steps_max`` is every phase at its cap (a flow
+that is never steady). Rates come from committed runs of a similar size (`SIZE_FACTOR`).
 """
 
 from __future__ import annotations

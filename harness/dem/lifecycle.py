@@ -25,6 +25,7 @@ import math
 import os
 import platform
 import shutil
+import subprocess
 import sys
 import time
 from dataclasses import asdict, dataclass, field
@@ -47,6 +48,8 @@ STATE_VERSION = 1
 #: A segment that fails before its first step for a reason outside the input (failure "startup",
 #: e.g. an MPI start-up error) is run again from the same checkpoint at most this many times.
 MAX_STARTUP_RETRIES = 2
+#: Statuses of a run whose end state may start another run (a flow state, steady or not).
+START_STATUSES = ("ok", "not_steady")
 #: Fidelity fields that change the simulated physics (and so invalidate a checkpoint).
 PHYSICAL_FIDELITY_FIELDS = ("name", "tile", "kn")
 
@@ -89,15 +92,20 @@ def result_dir(scenario_id: str, fidelity: str, root: str | os.PathLike, engine:
 
 
 def committed_state(entry: Path, prov: dict, suffix: str) -> dict:
-    """The end state of a committed data-set entry (``validation.dem_dataset``: provenance.json
-    and ``checkpoint<suffix>``, no state.json) in the form of a run's state: t, checkpoint, sha."""
+    """The end state of a committed data-set entry (``validation.dem_dataset``: provenance.json,
+    ``checkpoint<suffix>`` and manifest.json, no state.json) in the form of a run's state: t,
+    checkpoint and the sha256 its manifest records (so a corrupted checkpoint is caught)."""
     ck = Path(entry) / f"checkpoint{suffix}"
     if not ck.is_file():
         raise ValueError(f"no checkpoint{suffix}")
     if prov.get("t_end") is None:
         raise ValueError("provenance.json names no t_end")
+    try:
+        sha = json.loads((Path(entry) / "manifest.json").read_text())["files"][ck.name]
+    except (OSError, ValueError, KeyError, TypeError):
+        raise ValueError(f"no manifest.json listing {ck.name}") from None
     return {"t": float(prov["t_end"]), "iter": int(prov.get("iter_end") or 0), "checkpoint": ck.name,
-            "checkpoint_sha256": _sha256(ck)}
+            "checkpoint_sha256": sha}
 
 
 def _sha256(path: Path) -> str:
@@ -245,6 +253,14 @@ class _Run:
             self.notes.append("scenario, contact or fidelity parameters changed: restarted from scratch")
             self.clean_dir()
             return self.fresh_state()
+        if st.get("checkpoint") is None and st.get("import_state"):
+            # a cross-engine start killed in its first segment: the exported state is the start
+            p = self.dir / st["import_state"]
+            if p.exists() and _sha256(p) == st.get("import_sha256"):
+                st["resumes"] = st.get("resumes", 0) + 1
+                self.rollback(st)
+                return st
+            self.notes.append(f"{st['import_state']} missing or failed its sha256 check: restarted from scratch")
         if st.get("checkpoint") is None:
             self.clean_dir()
             return self.fresh_state()
@@ -269,6 +285,7 @@ class _Run:
             back["recovered"] = st.get("recovered", []) + [st["checkpoint"]]
             back.pop("final_status", None)
             back.pop("final_message", None)
+            back.pop("t_ordered", None)
             st = back
         if st["phase"] != "done":
             st["resumes"] = st.get("resumes", 0) + 1
@@ -291,7 +308,7 @@ class _Run:
                 if idx >= st["snapshot_index"] or not f.name.endswith(".npz"):
                     f.unlink()
         if self.ckdir.exists():
-            used = {st.get("checkpoint")} | {h.get("checkpoint") for h in st.get("history", [])}
+            used = {st.get("checkpoint"), st.get("import_state")} | {h.get("checkpoint") for h in st.get("history", [])}
             for f in self.ckdir.iterdir():
                 if f"checkpoints/{f.name}" not in used:
                     f.unlink()
@@ -333,9 +350,15 @@ class _Run:
         except (OSError, json.JSONDecodeError):
             return f"start_from {src}: no finished run there (no readable provenance.json)"
         sid, fname = prov.get("scenario"), (prov.get("fidelity") or {}).get("name")
+        if prov.get("engine", src_engine.name) != src_engine.name:
+            return (f"start_from {src}: a {prov.get('engine')} run, not {src_engine.name} (name its engine: "
+                    f"--from-engine {prov.get('engine')})")
         if prov.get("status") == "ordered":
             return (f"start_from {sid}/{fname}: that run crystallized into sliding layers (status ordered); a "
                     "continuation would start from its layered state: start from rest or from a disordered run")
+        if prov.get("status") not in START_STATUSES:
+            return (f"start_from {sid}/{fname}: its status is {prov.get('status')!r}; only a finished run "
+                    f"({' or '.join(START_STATUSES)}) is a start")
         try:
             sst = json.loads((src / "state.json").read_text()) if (src / "state.json").exists() else \
                 committed_state(src, prov, src_engine.checkpoint_suffix)
@@ -354,7 +377,7 @@ class _Run:
             dst = self.ckdir / "import_state.npz"
             try:
                 clock = src_engine.export_state(ck, dst, self.dir / "export_work")
-            except (NotImplementedError, ValueError, OSError) as exc:
+            except (NotImplementedError, ValueError, OSError, subprocess.SubprocessError) as exc:
                 return f"start_from {src_engine.name} {sid}/{fname}: {exc}"
             finally:
                 shutil.rmtree(self.dir / "export_work", ignore_errors=True)
@@ -419,7 +442,7 @@ class _Run:
         if st["phase"] == "done" and (self.dir / "status.json").exists():
             d = json.loads((self.dir / "status.json").read_text())
             return RunResult(**{k: d.get(k) for k in RunResult.__dataclass_fields__ if k in d})
-        if st["checkpoint"] is None and self.start_from is not None:
+        if st["checkpoint"] is None and not st.get("import_state") and self.start_from is not None:
             err = self.adopt_start(st)
             if err:
                 return self.finish(st, "invalid_input", err)
@@ -454,6 +477,7 @@ class _Run:
                                    f"(log: {self.log})", failure="crash")
             prev = {k: st[k] for k in ("segment", "checkpoint", "checkpoint_sha256", "t", "iter", "phase",
                                        "snapshot_index", "t_tilt", "t_steady", "t_avg0", "verdict")}
+            prev["order"] = list(st.get("order", []))  # a fall-back must not keep later checks
             prev["segments"] = list(st["segments"])
             st["history"] = (st["history"] + [prev])[-2:] if st["checkpoint"] else st["history"]
             st["segment"] += 1
@@ -512,12 +536,12 @@ class _Run:
 
     def check_order(self, st: dict, ctl: dict) -> bool:
         """Record the layering of the segment's end state; end the run as ``ordered`` (and return
-        True) once `order.ORDERED_CHECKS` consecutive checks are ordered."""
+        True) once `order.ordered_since` says so (consecutive ordered checks over a time span)."""
         path = Path(ctl["end_z"]) if ctl.get("end_z") else None
         if path is None or not path.exists():
             return False
         try:
-            lay = order.layering(np.load(path), base_top=1.0 if self.eff.n_base else 0.0)
+            lay = order.layering(np.load(path), base_top=order.base_top(self.eff.n_base))
         except (ValueError, OSError):
             return False
         finally:

@@ -30,13 +30,18 @@ A_MIN, A_MAX, N_A = 0.75, 1.15, 161
 #: within ~3 d in a disordered flow).
 CORE_OFFSET = 3.0
 #: ψ_z at and above which the core is called layered. Measured (LAMMPS, e_n 0.7, θ 26°, core
-#: 4 ≤ z ≤ h₉₉ − 3): the disordered steady flow gives 0.057–0.204 over the 250 paper-level
-#: averaging snapshots (0.044–0.152 standard level, 0.056–0.292 quick); the paper-level state
-#: that crystallized at θ 24° sits at 0.77–0.91 once layered. 0.5 lies between both, clear of each.
+#: 4 ≤ z ≤ h₉₉ − 3): disordered steady flows give 0.057–0.204 over the 250 paper-level averaging
+#: snapshots (0.044–0.152 standard level, 0.056–0.292 quick; e_n 0.6, 26°, paper: 0.047–0.181);
+#: a flow that has crystallized sits at 0.77–0.91 (e_n 0.7, 24°, paper level, long after the
+#: transition). 0.5 lies between the two; during a transition ψ_z climbs through it within
+#: ~50 (d/g)^½ (0.21–0.34 before, e.g. 0.51 and 0.66 at the first two checks above it).
 ORDERED_PSI = 0.5
-#: Consecutive checks above `ORDERED_PSI` before a run is called ordered (one high value may be
-#: a fluctuation; two segment ends, ~60 (d/g)^½ apart at paper level, are not).
+#: A run is ordered when every check over at least ``ORDERED_SPAN`` of simulated time
+#: ((d/g)^½), and at least ``ORDERED_CHECKS`` checks, is at or above `ORDERED_PSI`: one high
+#: value may be a fluctuation; a layered core that persists over 30 (d/g)^½ (three paper-level
+#: segments, two at the standard and quick levels' 20) is not. The stop cannot be undone.
 ORDERED_CHECKS = 2
+ORDERED_SPAN = 30.0
 #: Fewer core spheres than this: no verdict (the structure factor of a handful of heights is noise).
 MIN_CORE = 50
 
@@ -59,6 +64,11 @@ class Layering:
         return dict(asdict(self), ordered=self.ordered)
 
 
+def base_top(n_base: int) -> float:
+    """Height of the base's tops above the floor (d): the glued spheres' tops, or the floor."""
+    return 1.0 if n_base else 0.0
+
+
 def layering(z, base_top: float = 1.0) -> Layering:
     """ψ_z (module docstring) of the flowing spheres' centre heights ``z`` (any shape, d).
 
@@ -79,14 +89,16 @@ def layering(z, base_top: float = 1.0) -> Layering:
     return Layering(float(amp[i]), float(a[i]), int(core.size), z_lo, z_hi)
 
 
-def ordered_since(series: list[dict]) -> float | None:
-    """Time from which the last `ORDERED_CHECKS` (or more) entries of ``series`` (dicts with
-    ``t`` and ``ordered``, oldest first) are all ordered; None if the run is not (yet) ordered."""
+def ordered_since(series: list[dict], span: float = ORDERED_SPAN, checks: int = ORDERED_CHECKS) -> float | None:
+    """Time from which the trailing entries of ``series`` (dicts with ``t`` and ``ordered``,
+    oldest first) are all ordered, if they are at least ``checks`` and cover at least ``span``
+    of time; None if the run is not (yet) ordered."""
     run = 0
     for rec in reversed(series):
         if not rec.get("ordered"):
             break
         run += 1
-    if run < ORDERED_CHECKS:
+    if run < checks:
         return None
-    return float(series[len(series) - run]["t"])
+    t0 = float(series[len(series) - run]["t"])
+    return t0 if float(series[-1]["t"]) - t0 >= span - 1e-9 else None

@@ -262,7 +262,7 @@ class LammpsEngine(ExternalEngine):
             try:
                 np.save(control["end_z"], restart_heights(self.require(), Path(paths["restart_out"]), seg))
             except (ValueError, OSError, subprocess.SubprocessError):
-                pass  # a diagnostic: the lifecycle records it as missing, the run goes on
+                pass  # a diagnostic: without the file the lifecycle skips this segment's check
         steps = int(end["iter"]) - step0
         stop = "t_end" if end["t"] >= float(control["t_end"]) - 1e-6 * lc.dt else (
             "ke_below" if control.get("stop_ke") is not None else "t_end")

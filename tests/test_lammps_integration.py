@@ -268,7 +268,8 @@ def test_harness_run_prints_its_predicted_cost_first(tmp_path, capsys):
 @lammps
 @pytest.mark.yade
 @pytest.mark.skipif(shutil.which("yade") is None, reason="yade not on PATH")
-def test_yade_starts_from_a_lammps_end_state(tmp_path):
+@pytest.mark.parametrize("sid", ["en0.5-th26", pytest.param("en0.5-th26-walls10x22", marks=pytest.mark.slow)])
+def test_yade_starts_from_a_lammps_end_state(tmp_path, sid):
     """The engine agreement at steady state starts YADE from LAMMPS's steady particles: the state
     is exported from the LAMMPS restart file and imported by the generated YADE script. After
     the first logged interval (0.05 (d/g)^1/2) YADE's clock continues LAMMPS's, and its kinetic
@@ -280,22 +281,22 @@ def test_yade_starts_from_a_lammps_end_state(tmp_path):
     from harness.dem.lammps import LammpsEngine
     from harness.dem.yade import YadeEngine
 
-    rl = run_scenario("en0.5-th26", TINY, root=tmp_path, engine=LammpsEngine(), progress=False)
+    rl = run_scenario(sid, TINY, root=tmp_path, engine=LammpsEngine(), progress=False)
     assert rl.failure is None, rl.message
-    e_l = np.loadtxt(tmp_path / "lammps" / "en0.5-th26" / TINY.name / "energy.csv", delimiter=",", skiprows=1)
-    ry = run_scenario("en0.5-th26", TINY, root=tmp_path, engine=YadeEngine(), progress=False,
-                      start_from=("en0.5-th26", TINY.name), start_engine=LammpsEngine())
-    assert ry.status in ("ok", "not_steady", "ordered"), ry.message
-    d = tmp_path / "yade" / "en0.5-th26" / TINY.name
+    e_l = np.loadtxt(tmp_path / "lammps" / sid / TINY.name / "energy.csv", delimiter=",", skiprows=1)
+    ry = run_scenario(sid, TINY, root=tmp_path, engine=YadeEngine(), progress=False,
+                      start_from=(sid, TINY.name), start_engine=LammpsEngine())
+    assert ry.status in ("ok", "not_steady", "ordered") and ry.failure is None, ry.message  # no escape
+    d = tmp_path / "yade" / sid / TINY.name
     e_y = np.loadtxt(d / "energy.csv", delimiter=",", skiprows=1)
     prov = json.loads((d / "provenance.json").read_text())
-    t_end_l = json.loads((tmp_path / "lammps" / "en0.5-th26" / TINY.name / "state.json").read_text())["t"]
+    t_end_l = json.loads((tmp_path / "lammps" / sid / TINY.name / "state.json").read_text())["t"]
     assert prov["start_from"]["engine"] == "lammps" and prov["start_from"]["t"] == pytest.approx(t_end_l)
     assert e_y[0, 0] == pytest.approx(t_end_l + TINY.log_dt, abs=0.01)
     assert e_y[0, 4] > e_l[-1, 4]  # steps continue LAMMPS's count
     # what LAMMPS exported (the state at its end time)
-    st_l = json.loads((tmp_path / "lammps" / "en0.5-th26" / TINY.name / "state.json").read_text())
-    clock = LammpsEngine().export_state(tmp_path / "lammps" / "en0.5-th26" / TINY.name / st_l["checkpoint"],
+    st_l = json.loads((tmp_path / "lammps" / sid / TINY.name / "state.json").read_text())
+    clock = LammpsEngine().export_state(tmp_path / "lammps" / sid / TINY.name / st_l["checkpoint"],
                                         tmp_path / "x.npz", tmp_path / "xw")
     a = np.load(tmp_path / "x.npz")
     flow = ~a["fixed"]

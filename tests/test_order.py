@@ -131,7 +131,6 @@ class LayeringEngine(Engine):
 
 
 def test_a_run_that_crystallizes_is_stopped_and_classified_ordered(tmp_path):
-    from harness.dem import fidelity as fid_mod
     from harness.dem.lifecycle import run_scenario
 
     fid = ordering_fidelity()
@@ -159,7 +158,6 @@ def test_a_disordered_run_is_not_called_ordered(tmp_path):
 def test_an_ordered_run_is_exported_without_profiles_and_listed_in_the_catalog(tmp_path):
     """dem-export keeps an ordered run (records, series, verdicts with the layering checks) and
     the report's catalog lists it under its variant set, with its layering series."""
-    from harness.dem import fidelity as fid_mod
     from harness.dem.lifecycle import run_scenario
     from validation import dem_dataset, stage_compare
 
@@ -193,7 +191,6 @@ def test_a_run_without_snapshots_that_is_not_ordered_is_refused(tmp_path):
 
 
 def test_a_crystallized_run_is_no_start_for_a_continuation(tmp_path):
-    from harness.dem import fidelity as fid_mod
     from harness.dem.lifecycle import run_scenario
 
     fid = ordering_fidelity()

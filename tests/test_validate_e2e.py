@@ -203,7 +203,7 @@ def test_engine_both_puts_yade_and_lammps_side_by_side(tmp_path):
     p = subprocess.run(args, capture_output=True, text=True, timeout=900, env=_env())
     assert p.returncode == 0, p.stderr[-3000:]
     rows = json.loads((tmp_path / "report" / "engine_agreement.json").read_text())
-    assert {r["quantity"] for r in rows} == {"nu_core", "u_core", "T_core", "u_b", "Q_b"}
+    assert {r["quantity"] for r in rows} == {"nu_core", "u_core", "T_core", "u_b", "Q_b", "h"}
     for r in rows:
         assert {"lammps", "yade", "sigma", "z", "steady"} <= set(r)
     # Same scene, same statistics: the dense core's ν must agree within 3 combined standard errors

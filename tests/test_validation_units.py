@@ -370,3 +370,23 @@ def test_claim_6b_needs_both_restitutions_and_reads_the_outcome_of_each_run():
     # a crystallized e_n 0.5 flow is not the steady flow the claim names
     row = claims.claim_sidewall_oscillation({"sidewall_runs": [run(0.5, 0.02, "ordered"), run(0.7, 0.2)]})
     assert row["verdict"] == "not reproduced" and "crystallized" in row["evidence"]
+
+
+def test_a_scenario_variant_with_dem_data_is_drawn_on_its_parent_scene(tmp_path):
+    """variant_profiles links a variant (validation/scenarios/variants/<parent>-<suffix>.toml) to
+    the longest matrix id it extends, and only when its committed entry has profiles."""
+    import shutil
+
+    from validation import dem_dataset
+
+    vdir = tmp_path / "variants"
+    vdir.mkdir()
+    shutil.copy(dem_dataset.VARIANT_SCENARIOS / "en0.7-th24-base130.toml", vdir)
+    shutil.copy(dem_dataset.VARIANT_SCENARIOS / "en0.7-th26-base130.toml", vdir)
+    _fake_entry(tmp_path / "results", "paper", "en0.7-th24-base130", 0.57, 0.05, 3.9)
+    got = dem_dataset.variant_profiles(["en0.7-th2", "en0.7-th24", "en0.7-th24-walls"], "paper", ["yade", "lammps"],
+                                       tmp_path / "results", vdir)
+    assert list(got) == ["en0.7-th24-base130"]  # the 26 deg variant has no entry
+    v = got["en0.7-th24-base130"]
+    assert v["parent"] == "en0.7-th24" and v["engine"] == "lammps" and float(v["profile"]["nu"].max()) == 0.57
+    assert dem_dataset.variant_profiles(["en0.7-th24"], "quick", ["lammps"], tmp_path / "results", vdir) == {}

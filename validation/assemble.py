@@ -128,6 +128,10 @@ def build(results: dict[str, Any], out_dir: Path) -> Path:
             op = e["dem_engines"][eng].get("profile")
             if op is not None:
                 others[f"DEM ({eng})"] = {k: np.asarray(op[k]) for k in op.columns}
+        for vid, v in (results.get("dem_variants") or {}).items():  # scenario variants of this scene
+            if v["parent"] == sid:
+                others[f"DEM variant {vid} ({v['engine']})"] = {k: np.asarray(v["profile"][k])
+                                                                for k in v["profile"].columns}
         if dem_data is None and not others and all(v is None for v in route_profiles.values()):
             why = "; ".join(f"{k}: {v}" for k, v in notes.items())
             body.append(f"<p class='missing'><b>{html.escape(sid)}</b>: not yet computed ({html.escape(why)}).</p>")

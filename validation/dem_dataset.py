@@ -397,3 +397,32 @@ def _layering_series(e: Entry) -> dict[str, Any] | None:
     step = max(1, len(en) // 2000) if en is not None else 1
     return {"t": list(t), "psi": list(psi), "t_ke": [] if en is None else en["t"].to_numpy()[::step].tolist(),
             "ke": [] if en is None else en["KE"].to_numpy()[::step].tolist()}
+
+
+#: Scenario variants (``validation/scenarios/variants/*.toml``): a variant's id is its parent
+#: scene's id plus a suffix (``en0.7-th24-base130`` varies ``en0.7-th24``).
+VARIANT_SCENARIOS = Path(__file__).resolve().parent / "scenarios" / "variants"
+
+
+def variant_profiles(parent_ids, fidelity: str, engines, results_root: str | Path = RESULTS_DIR,
+                     variants_dir: str | Path = VARIANT_SCENARIOS) -> dict[str, dict[str, Any]]:
+    """{variant id: {parent, engine, status, profile (w = 1 + eq. 17), description}} of every
+    scenario variant whose committed entry at ``fidelity`` has profiles; the parent is the
+    longest of ``parent_ids`` that the variant's id extends by ``-suffix``."""
+    from harness import scenarios as sc_mod
+
+    d = Path(variants_dir)
+    if not d.is_dir():
+        return {}
+    out = {}
+    for sc in sc_mod.load_all(d):
+        parents = [p for p in parent_ids if sc.id.startswith(p + "-")]
+        if not parents:
+            continue
+        for eng in engines:
+            e = load_entry(results_root, fidelity, eng, sc.id)
+            if e is not None and "w1" in e.profiles:
+                out[sc.id] = {"parent": max(parents, key=len), "engine": eng, "status": e.status.get("status"),
+                              "profile": e.profiles["w1"], "description": sc.description}
+                break
+    return out

@@ -156,6 +156,8 @@ def _sweep(ids: list[str] | None, cfg: ValidateConfig, cache_only: bool,
             results["dem_ladder"] += dem_ladder(cache, everything, ORDER, cfg.for_engine(e))
         results["cost"] += ladder_cost_rows(results["dem_ladder"])
     results["dem_catalog"] = guard("dem_catalog", "all", lambda: dem_dataset.catalog(cfg.results_root), cfg.log)
+    results["dem_variants"] = guard("dem_variants", "all", lambda: {"variants": dem_dataset.variant_profiles(
+        [sc.id for sc in everything], cfg.fidelity, cfg.engines, cfg.results_root)}, cfg.log).get("variants", {})
     results["engine_agreement_committed"] = guard("engine_agreement_committed", "all",
                                                   lambda: cmpr.committed_engine_agreement(cfg.results_root), cfg.log)
     return results

@@ -390,3 +390,40 @@ def test_a_scenario_variant_with_dem_data_is_drawn_on_its_parent_scene(tmp_path)
     v = got["en0.7-th24-base130"]
     assert v["parent"] == "en0.7-th24" and v["engine"] == "lammps" and float(v["profile"]["nu"].max()) == 0.57
     assert dem_dataset.variant_profiles(["en0.7-th24"], "quick", ["lammps"], tmp_path / "results", vdir) == {}
+
+
+def test_a_variant_goes_through_the_scene_stages_apart_from_the_paper_scenes(tmp_path, monkeypatch):
+    """A variant with a committed entry gets its DEM compared with the continuum routes; its model
+    equals its parent's (only the glued base spheres differ), so the parent's routes are reused,
+    and the variant never enters results["scenarios"] (the claims' input)."""
+    import shutil
+
+    from harness import scenarios as scn
+    from validation import dem_dataset, pipeline
+    from validation.cache import Cache
+    from validation.config import ValidateConfig
+
+    vdir = tmp_path / "variants"
+    vdir.mkdir()
+    shutil.copy(dem_dataset.VARIANT_SCENARIOS / "en0.7-th24-base130.toml", vdir)
+    monkeypatch.setattr(dem_dataset, "VARIANT_SCENARIOS", vdir)
+    root = tmp_path / "results"
+    _fake_entry(root, "paper", "en0.7-th24", 0.58, 0.02, 1.0)
+    _fake_entry(root, "paper", "en0.7-th24-base130", 0.57, 0.05, 3.9)
+    cfg = ValidateConfig(routes=("algebraic",), results_root=root, cache_root=tmp_path / "cache",
+                         dem_root=tmp_path / "runs", existence=False, cost=False, jobs=1, log=lambda m: None)
+    cache = Cache(cfg.cache_root)
+    parent = pipeline._scenario(cache, scn.get("en0.7-th24"), cfg, {"lammps": {}}, True)
+    scenes = {"en0.7-th24": parent, "en0.7-th26": {"scenario": {"id": "en0.7-th26"}}}
+    got = pipeline._variant_scenes(cache, scenes, cfg, cache_only=False)
+    assert list(got) == ["en0.7-th24-base130"] and list(scenes) == ["en0.7-th24", "en0.7-th26"]
+    v = got["en0.7-th24-base130"]
+    assert v["parent"] == "en0.7-th24" and v["routes_of"] == "en0.7-th24" and v["routes"] is parent["routes"]
+    # the errors are the variant's own DEM against the (shared) routes: the fake flows differ in u
+    # (3.9 against 1.0), so the u error norms must differ
+    mine, theirs = v["errors"]["algebraic"]["core"]["u"], parent["errors"]["algebraic"]["core"]["u"]
+    assert mine["mean"] != pytest.approx(theirs["mean"])
+    assert mine["mean"] - theirs["mean"] == pytest.approx(-(3.9 - 1.0), rel=1e-6)  # model − DEM, same model
+    # with no entry, a variant is skipped (never simulated by validate)
+    shutil.rmtree(dem_dataset.entry_dir(root, "paper", "lammps", "en0.7-th24-base130"))
+    assert pipeline._variant_scenes(cache, scenes, cfg, cache_only=False) == {}

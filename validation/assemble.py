@@ -36,15 +36,58 @@ def _status_rows(results: dict[str, Any]) -> list[dict[str, Any]]:
     return rows
 
 
-def _error_rows(results: dict[str, Any]) -> list[dict[str, Any]]:
+def _error_rows(results: dict[str, Any], scenes: dict[str, dict[str, Any]] | None = None) -> list[dict[str, Any]]:
+    """Model − DEM error norms per scene, route, region and field (``scenes``: default the paper's)."""
     rows = []
-    for sid, e in results["scenarios"].items():
+    for sid, e in (results["scenarios"] if scenes is None else scenes).items():
         for route, regs in (e.get("errors") or {}).items():
             for reg, fields in regs.items():
                 for f, v in fields.items():
                     rows.append({"scenario": sid, "route": route, "region": reg, "field": f, "rms": v["rms"],
                                  "rel_rms": v["rel_rms"], "mean (model−DEM)": v["mean"], "coverage": v["coverage"]})
     return rows
+
+
+#: DEM numbers set side by side for a variant and its parent scene (`validation.stage_dem.dem_numbers`).
+VARIANT_DEM_FIELDS = ("status", "h", "nu_core", "u_core", "T_core", "u_b", "Q_b")
+
+
+def _variant_section(results: dict[str, Any], fig_dir: Path, out_dir: Path) -> tuple[str, str]:
+    """Named scene variants (validation/scenarios/variants/) against the continuum routes, each
+    beside its parent scene: DEM numbers, error norms of every route, and the profile figure."""
+    title = "Scene variants against the continuum routes"
+    variants = {k: v for k, v in (results.get("variant_scenes") or {}).items() if v.get("scenario")}
+    if not variants:
+        return title, ("<p class='missing'><em>Not yet computed: no scenario variant (validation/scenarios/variants/) "
+                       "with committed DEM data at this level.</em></p>")
+    dem_rows, err_rows, figs = [], [], []
+    for vid, v in variants.items():
+        parent = results["scenarios"].get(v["parent"]) or {}
+        for name, e in ((vid, v), (v["parent"], parent)):
+            d = e.get("dem") or {}
+            dem_rows.append({"variant": vid, "scene": name, "engine": next(iter(e.get("dem_engines") or {}), None),
+                             **{f: d.get(f) for f in VARIANT_DEM_FIELDS}})
+        mine = {(r["route"], r["region"], r["field"]): r for r in _error_rows(results, {vid: v})}
+        theirs = {(r["route"], r["region"], r["field"]): r for r in _error_rows(results, {v["parent"]: parent})}
+        for k in sorted(set(mine) | set(theirs)):
+            if k[1] == "top":
+                continue
+            err_rows.append({"variant": vid, "parent": v["parent"], "route": k[0], "region": k[1], "field": k[2],
+                             "rel_rms (variant DEM)": (mine.get(k) or {}).get("rel_rms"),
+                             "rel_rms (parent DEM)": (theirs.get(k) or {}).get("rel_rms")})
+        figs.append(_profile_figure(vid, v, results, fig_dir, out_dir))
+    report.write_table(out_dir, "variant_dem", dem_rows)
+    report.write_table(out_dir, "variant_errors", err_rows)
+    desc = "".join(f"<li><b>{html.escape(k)}</b> (of {html.escape(v['parent'])}): {html.escape(v.get('description', ''))}</li>"
+                   for k, v in variants.items())
+    return title, ("<p>Variants answer a side question and never stand in for a paper scene (the claims use the "
+                   "paper scenes only). Each variant's DEM is compared with the continuum routes of its own "
+                   "model, next to the parent scene's DEM against the parent's routes. The continuum models "
+                   "take the base geometry from the scenario's <code>edge_gap</code> (Richman's ξ), not from "
+                   "its number of glued spheres.</p><ul>" + desc + "</ul>"
+                   + report.table_html(dem_rows, ["variant", "scene", "engine", *VARIANT_DEM_FIELDS], "status")
+                   + report.table_html(err_rows, list(err_rows[0].keys()) if err_rows else ["variant"])
+                   + "".join(figs))
 
 
 def _messages(results: dict[str, Any]) -> list[dict[str, Any]]:
@@ -92,6 +135,41 @@ def _committed_maps() -> str:
     return "".join(out)
 
 
+def _profile_figure(sid: str, e: dict[str, Any], results: dict[str, Any], fig_dir: Path, out_dir: Path) -> str:
+    """One scene's ν, T, u profiles: its DEM (every engine, and the variants of the scene) with
+    every continuum route; the figure's HTML, or a "not yet computed" line when nothing is there."""
+    dem = e.get("dem") or {}
+    prof = dem.get("profile")
+    dem_data = None if prof is None else {k: np.asarray(prof[k]) for k in prof.columns}
+    route_profiles = {r: v.get("profile") for r, v in e.get("routes", {}).items()}
+    route_profiles.update({r: v.get("profile") for r, v in (e.get("dem_bc_routes") or {}).items()
+                           if v.get("profile") is not None})
+    notes = {r: f"{v.get('status')}" for r, v in e.get("routes", {}).items() if v.get("profile") is None}
+    if prof is None:
+        notes["DEM"] = str(dem.get("status"))
+    png = fig_dir / f"profiles_{sid}.png"
+    engines = list((e.get("dem_engines") or {}).keys())
+    others = {}
+    for eng in engines[1:]:
+        op = e["dem_engines"][eng].get("profile")
+        if op is not None:
+            others[f"DEM ({eng})"] = {k: np.asarray(op[k]) for k in op.columns}
+    for vid, v in (results.get("dem_variants") or {}).items():  # scenario variants of this scene
+        if v["parent"] == sid:
+            others[f"DEM variant {vid} ({v['engine']})"] = {k: np.asarray(v["profile"][k]) for k in v["profile"].columns}
+    if dem_data is None and not others and all(v is None for v in route_profiles.values()):
+        why = "; ".join(f"{k}: {v}" for k, v in notes.items())
+        png.unlink(missing_ok=True)
+        png.with_suffix(".csv").unlink(missing_ok=True)
+        return f"<p class='missing'><b>{html.escape(sid)}</b>: not yet computed ({html.escape(why)}).</p>"
+    label = f"DEM ({engines[0]})" if engines else "DEM"
+    figures.plot_profiles(png, f"{sid}: " + ", ".join(e["scenario"].get("effects", [])), dem_data, route_profiles,
+                          notes=notes, dem_label=label, dem_others=others,
+                          statuses={r: str(v.get("status")) for r, v in
+                                    list(e.get("routes", {}).items()) + list((e.get("dem_bc_routes") or {}).items())})
+    return report.figure_html(png, f"{sid}: ν, T, u against z.", out_dir)
+
+
 def build(results: dict[str, Any], out_dir: Path) -> Path:
     """Write every figure (PNG + CSV), every table (JSON + CSV) and ``index.html`` under ``out_dir``."""
     out_dir = Path(out_dir)
@@ -110,40 +188,7 @@ def build(results: dict[str, Any], out_dir: Path) -> Path:
     sections.append(("Scenarios and route status", report.table_html(st, cols)))
 
     # Profiles per scenario (paper Figs. 6, 7, 10).
-    body = []
-    for sid, e in results["scenarios"].items():
-        dem = e.get("dem") or {}
-        prof = dem.get("profile")
-        dem_data = None if prof is None else {k: np.asarray(prof[k]) for k in prof.columns}
-        route_profiles = {r: v.get("profile") for r, v in e.get("routes", {}).items()}
-        route_profiles.update({r: v.get("profile") for r, v in (e.get("dem_bc_routes") or {}).items()
-                               if v.get("profile") is not None})
-        notes = {r: f"{v.get('status')}" for r, v in e.get("routes", {}).items() if v.get("profile") is None}
-        if prof is None:
-            notes["DEM"] = str(dem.get("status"))
-        png = fig_dir / f"profiles_{sid}.png"
-        engines = list((e.get("dem_engines") or {}).keys())
-        others = {}
-        for eng in engines[1:]:
-            op = e["dem_engines"][eng].get("profile")
-            if op is not None:
-                others[f"DEM ({eng})"] = {k: np.asarray(op[k]) for k in op.columns}
-        for vid, v in (results.get("dem_variants") or {}).items():  # scenario variants of this scene
-            if v["parent"] == sid:
-                others[f"DEM variant {vid} ({v['engine']})"] = {k: np.asarray(v["profile"][k])
-                                                                for k in v["profile"].columns}
-        if dem_data is None and not others and all(v is None for v in route_profiles.values()):
-            why = "; ".join(f"{k}: {v}" for k, v in notes.items())
-            body.append(f"<p class='missing'><b>{html.escape(sid)}</b>: not yet computed ({html.escape(why)}).</p>")
-            png.unlink(missing_ok=True)
-            png.with_suffix(".csv").unlink(missing_ok=True)
-            continue
-        label = f"DEM ({engines[0]})" if engines else "DEM"
-        figures.plot_profiles(png, f"{sid}: " + ", ".join(e["scenario"].get("effects", [])), dem_data, route_profiles,
-                              notes=notes, dem_label=label, dem_others=others,
-                              statuses={r: str(v.get("status")) for r, v in
-                                        list(e.get("routes", {}).items()) + list((e.get("dem_bc_routes") or {}).items())})
-        body.append(report.figure_html(png, f"{sid}: ν, T, u against z.", out_dir))
+    body = [_profile_figure(sid, e, results, fig_dir, out_dir) for sid, e in results["scenarios"].items()]
     sections.append(("Profiles (paper Figs. 6, 7, 10)", "".join(body)))
 
     errs = _error_rows(results)
@@ -153,6 +198,7 @@ def build(results: dict[str, Any], out_dir: Path) -> Path:
                      "free surface; core: between). All regions are in errors.csv.</p>" +
                      report.table_html(core, ["scenario", "route", "field", "rms", "rel_rms", "mean (model−DEM)", "coverage"])))
 
+    sections.append(_variant_section(results, fig_dir, out_dir))
     sections.append(extra.engine_agreement(results, out_dir))
     sections.append(extra.engine_agreement_committed(results, out_dir))
     sections.append(extra.dem_data_set(results, out_dir))

@@ -404,25 +404,32 @@ def _layering_series(e: Entry) -> dict[str, Any] | None:
 VARIANT_SCENARIOS = Path(__file__).resolve().parent / "scenarios" / "variants"
 
 
-def variant_profiles(parent_ids, fidelity: str, engines, results_root: str | Path = RESULTS_DIR,
-                     variants_dir: str | Path = VARIANT_SCENARIOS) -> dict[str, dict[str, Any]]:
-    """{variant id: {parent, engine, status, profile (w = 1 + eq. 17), description}} of every
-    scenario variant whose committed entry at ``fidelity`` has profiles; the parent is the
-    longest of ``parent_ids`` that the variant's id extends by ``-suffix``."""
+def variant_scenarios(parent_ids, variants_dir: str | Path = VARIANT_SCENARIOS) -> list[tuple[Any, str]]:
+    """(scenario, parent id) of every scenario variant in ``variants_dir`` whose id extends one of
+    ``parent_ids`` by ``-suffix`` (the parent: the longest such id)."""
     from harness import scenarios as sc_mod
 
     d = Path(variants_dir)
     if not d.is_dir():
-        return {}
-    out = {}
+        return []
+    out = []
     for sc in sc_mod.load_all(d):
         parents = [p for p in parent_ids if sc.id.startswith(p + "-")]
-        if not parents:
-            continue
+        if parents:
+            out.append((sc, max(parents, key=len)))
+    return out
+
+
+def variant_profiles(parent_ids, fidelity: str, engines, results_root: str | Path = RESULTS_DIR,
+                     variants_dir: str | Path = VARIANT_SCENARIOS) -> dict[str, dict[str, Any]]:
+    """{variant id: {parent, engine, status, profile (w = 1 + eq. 17), description}} of every
+    scenario variant (`variant_scenarios`) whose committed entry at ``fidelity`` has profiles."""
+    out = {}
+    for sc, parent in variant_scenarios(parent_ids, variants_dir):
         for eng in engines:
             e = load_entry(results_root, fidelity, eng, sc.id)
             if e is not None and "w1" in e.profiles:
-                out[sc.id] = {"parent": max(parents, key=len), "engine": eng, "status": e.status.get("status"),
+                out[sc.id] = {"parent": parent, "engine": eng, "status": e.status.get("status"),
                               "profile": e.profiles["w1"], "description": sc.description}
                 break
     return out

@@ -53,8 +53,12 @@ def load_scenarios(ids: list[str] | None) -> list:
     return [by_id[i] for i in ids]
 
 
-def _scenario(cache: Cache, sc, cfg: ValidateConfig, runs: dict[str, dict], compute: bool) -> dict[str, Any]:
-    """Every per-scenario stage of ``sc``: DEM per engine, comparisons, continuum routes."""
+def _scenario(cache: Cache, sc, cfg: ValidateConfig, runs: dict[str, dict], compute: bool,
+              same_model: dict[str, Any] | None = None) -> dict[str, Any]:
+    """Every per-scenario stage of ``sc``: DEM per engine, comparisons, continuum routes.
+
+    ``same_model``: another scene's entry whose routes are reused when its model equals this one's
+    (a variant that changes only the DEM, e.g. the number of glued base spheres)."""
     entry: dict[str, Any] = {"scenario": scenario_dict(sc)}
     entry["dem_engines"] = {
         e: guard(f"dem_{e}", sc.id, lambda: dem_stage(cache, sc, cfg.for_engine(e), runs[e].get(sc.id),
@@ -77,7 +81,11 @@ def _scenario(cache: Cache, sc, cfg: ValidateConfig, runs: dict[str, dict], comp
         if fit and math.isfinite(fit["mu_w"]) and fit["mu_w"] > 0:
             model = model.with_(mu_w=float(fit["mu_w"]))  # μ_w measured in the DEM, used back in EKT
     entry["model"] = model.to_dict()
-    entry["routes"] = continuum_for_scenario(cache, sc.id, model, cfg, cache_only=not compute)
+    if same_model is not None and same_model.get("model") == entry["model"] and same_model.get("routes"):
+        entry["routes"] = same_model["routes"]
+        entry["routes_of"] = same_model["scenario"]["id"]
+    else:
+        entry["routes"] = continuum_for_scenario(cache, sc.id, model, cfg, cache_only=not compute)
     entry["errors"] = cmpr.region_errors(dem, entry["routes"])
     entry["bvp_vs_fipy"] = cmpr.bvp_vs_fipy(entry["routes"])
     if dem.get("profile") is not None:
@@ -88,6 +96,30 @@ def _scenario(cache: Cache, sc, cfg: ValidateConfig, runs: dict[str, dict], comp
                                                      cache_only=not compute)
         entry["dem_bc_errors"] = cmpr.region_errors(dem, entry["dem_bc_routes"])
     return entry
+
+
+def _variant_scenes(cache: Cache, scenes: dict[str, dict[str, Any]], cfg: ValidateConfig,
+                    cache_only: bool) -> dict[str, dict[str, Any]]:
+    """Every scenario variant with DEM data, through the same stages as a scene (`_scenario`).
+
+    A variant is never simulated here (run it with `harness run <variant.toml>` and commit it with
+    `harness dem-export`); its continuum routes are solved under its own id (when its model equals
+    its parent's, the parent's are reused; the routes with the variant's own DEM-measured
+    boundaries are solved under its id). Kept apart from ``results["scenarios"]``, so a
+    variant never stands in for a paper scene in the claims."""
+    from .stage_dem import has_data
+
+    out: dict[str, dict[str, Any]] = {}
+    no_runs = {e: {} for e in cfg.engines}
+    for v, parent in dem_dataset.variant_scenarios(list(scenes)):
+        if not any(has_data(cache, v, cfg.for_engine(e)) for e in cfg.engines):
+            continue
+        if cfg.plan is None:
+            cfg.log(f"[variant] {v.id} (of {parent})" + (" (from cache)" if cache_only else ""))
+        e = guard("variant", v.id, lambda: _scenario(cache, v, cfg, no_runs, not cache_only, scenes[parent]),
+                  cfg.log)
+        out[v.id] = {**e, "parent": parent, "description": v.description}
+    return out
 
 
 def run_validate(ids: list[str] | None, cfg: ValidateConfig, cache_only: bool = False) -> dict[str, Any]:
@@ -130,6 +162,8 @@ def _sweep(ids: list[str] | None, cfg: ValidateConfig, cache_only: bool,
         if cfg.plan is None:
             cfg.log(f"[{n}/{len(everything)}] {sc.id}" + ("" if compute else " (from cache)"))
         results["scenarios"][sc.id] = _scenario(cache, sc, cfg, runs, compute)
+
+    results["variant_scenes"] = _variant_scenes(cache, results["scenarios"], cfg, cache_only or bool(ids))
 
     from harness.dem.fidelity import ORDER as LEVELS
 

@@ -32,6 +32,13 @@ WALL_T = 1.0
 #: finds their contacts (it misses bodies longer than half the period along its sweep axis).
 WALL_HEIGHT_FRACTION = 0.45
 
+#: The collider's Verlet distance (YADE's ``verletDist``; negative = times the smallest radius):
+#: bounds enlarged by 0.05 d instead of YADE's default 0.25 d (-0.5). The collider re-sorts when
+#: a body leaves its enlarged bound, so this sets how many candidate pairs the InteractionLoop
+#: checks, not which spheres touch; fewer candidates made the 3680-sphere scene about 1.6x faster
+#: (benchmarks/bench_yade_verlet.py, benchmarks/results/yade_verlet.json).
+VERLET_DIST = -0.1
+
 #: The y direction, per effect: placeholder -> (text with sidewalls, text without).
 _LATERAL = {
     "@BASE_Y_RANGE@": ("    ylo, yhi = 0.5, LY - 0.5  # glued centres at least 0.5 d from the sidewalls",
@@ -137,6 +144,7 @@ def parameters(scenario, fidelity_name: str, contact) -> dict[str, Any]:
         "MASS": 3.141592653589793 / 6.0,
         "SPACING": 1.1,
         "Z0": 1.0,
+        "VERLET_DIST": VERLET_DIST,
     }
     if "friction" in eff:
         p["KT"] = contact.kt
@@ -176,6 +184,7 @@ _COMMENTS = {
     "WALL_T": "sidewall thickness (d)",
     "WALL_TOP": "cell z of the sidewall tops; a sphere above them counts as escaped",
     "LY_CELL": "cell size in y (= LY: periodic)",
+    "VERLET_DIST": "collider bound enlargement, times the smallest radius (numerics only: yade_scripts.generate)",
 }
 #: Comments that differ in a scene with sidewalls.
 _COMMENTS_WALLS = {

@@ -35,8 +35,10 @@ WALL_HEIGHT_FRACTION = 0.45
 #: The collider's Verlet distance (YADE's ``verletDist``; negative = times the smallest radius):
 #: bounds enlarged by 0.05 d instead of YADE's default 0.25 d (-0.5). The collider re-sorts when
 #: a body leaves its enlarged bound, so this sets how many candidate pairs the InteractionLoop
-#: checks, not which spheres touch; fewer candidates made the 3680-sphere scene about 1.6x faster
-#: (benchmarks/bench_yade_verlet.py, benchmarks/results/yade_verlet.json).
+#: checks, not which spheres touch (the same end state to round-off). Measured on the flowing
+#: 3680-sphere scene, alternating candidates: 1.3x faster at the standard level (k_n = 2e4), the
+#: same speed at the paper level (k_n = 2e5: smaller steps, fewer collider passes) —
+#: benchmarks/bench_yade_verlet.py, benchmarks/results/yade_verlet{_standard,}.json.
 VERLET_DIST = -0.1
 
 #: The y direction, per effect: placeholder -> (text with sidewalls, text without).

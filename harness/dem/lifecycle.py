@@ -192,17 +192,18 @@ def run_scenario(scenario, fidelity="smoke", *, root: str | os.PathLike = "runs"
         return RunResult("failed", str(rdir), message=f"another process is running {rdir}", scenario=sc.id,
                          fidelity=fid.name, failure="locked")
     try:
-        run = _Run(sc, eff, fid, contact, rdir, engine, resume, timeout_s, progress, start_from, root)
-        run.start_engine = start_engine if start_engine is not None else engine
-        return run.execute()
+        return _Run(sc, eff, fid, contact, rdir, engine, resume, timeout_s, progress, start_from, root,
+                    start_engine).execute()
     finally:
         fcntl.flock(lock, fcntl.LOCK_UN)
         lock.close()
 
 
 class _Run:
-    def __init__(self, sc, eff, fid, contact, rdir: Path, engine, resume, timeout_s, progress, start_from, root):
+    def __init__(self, sc, eff, fid, contact, rdir: Path, engine, resume, timeout_s, progress, start_from, root,
+                 start_engine=None):
         self.sc, self.eff, self.fid, self.contact = sc, eff, fid, contact
+        self.start_engine = start_engine if start_engine is not None else engine  # engine of the start_from run
         # Engines stop a segment within half a time step of its target time.
         self.t_eps = 0.5 * contact.dt + 1e-9
         self.dir, self.engine, self.timeout_s = rdir, engine, timeout_s
@@ -338,7 +339,7 @@ class _Run:
 
     # ------------------------------------------------------------ start from another run
     def adopt_start(self, st: dict) -> str | None:
-        src_engine = getattr(self, "start_engine", self.engine)
+        src_engine = self.start_engine
         if isinstance(self.start_from, (str, os.PathLike)):
             src = Path(self.start_from)
         else:

@@ -200,6 +200,9 @@ def claim_dem_range(results: Results) -> dict[str, str]:
     if not verdicts:
         return _row("6", claim, "no DEM runs", "not tested", "missing results")
     ev = ", ".join(f"{sc['id']}: {v}" for sc, v in verdicts)
+    variants = [(vid, (v.get("dem") or {}).get("status")) for vid, v in (results.get("variant_scenes") or {}).items()]
+    if variants:  # named side questions (e.g. another base): shown, never counted
+        ev += "; scene variants (not counted): " + ", ".join(f"{vid}: {st}" for vid, st in variants)
     ok = all(v == "ok" for _, v in verdicts)
     return _row("6", claim, ev, "reproduced" if ok else "not reproduced",
                 "only the angles run were tested (24°–28°); the edges 21° and 29° and the sidewall oscillations "

@@ -431,3 +431,29 @@ def test_a_variant_goes_through_the_scene_stages_apart_from_the_paper_scenes(tmp
     # with no entry, a variant is skipped (never simulated by validate)
     shutil.rmtree(dem_dataset.entry_dir(root, "paper", "lammps", "en0.7-th24-base130"))
     assert pipeline._variant_scenes(cache, scenes, cfg, cache_only=False) == {}
+
+
+def test_claim_3_tests_every_scene_and_names_the_papers_fig5_case():
+    """p = f1 T in the dense core: a flow obeying it exactly passes, one with p 40 % above fails;
+    the verdict needs every scene, and the row names the outcome at e_n 0.7, 26° (Fig. 5)."""
+    import pandas as pd
+
+    from continuum import constitutive as c
+
+    z = np.linspace(0.0, 20.0, 201)
+    nu = np.where(z < 3.0, 0.45, np.where(z < 17.0, 0.56, np.where(z < 18.0, 0.3, 0.0)))
+    T = np.full_like(z, 0.08)
+
+    def scene(en, th, factor):
+        p = factor * c.f1(np.clip(nu, 1e-6, None), en) * T
+        p = np.where(z < 3.0, 2.0 * p, p)  # near the base p/(ρ_p T) departs from f1
+        prof = pd.DataFrame({"z": z, "nu": nu, "p": p, "T": T})
+        return {"scenario": {"id": f"en{en}-th{th:g}", "en": en, "theta": th, "sidewalls": False},
+                "dem": {"status": "ok", "profile": prof}}
+
+    good = {"fidelity": "paper", "scenarios": {"a": scene(0.7, 26.0, 1.0)}}
+    row = claims.claim_dem_layers(good)
+    assert row["verdict"] == "reproduced" and "passes (core 0.00)" in row["why"]
+    both = {"fidelity": "paper", "scenarios": {"a": scene(0.7, 26.0, 1.0), "b": scene(0.5, 26.0, 1.4)}}
+    row = claims.claim_dem_layers(both)
+    assert row["verdict"] == "not reproduced" and "core 0.40" in row["evidence"] and "passes" in row["why"]

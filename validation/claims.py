@@ -127,7 +127,7 @@ def claim_dem_layers(results: Results) -> dict[str, str]:
              "ν > 0.5 obeys p = f1 T; near the base (z < 3d) p/(ρ_p T) departs from f1.")
     if _pipeline_level(results):
         return _pipeline_row("3", claim, results)
-    ev, checks = [], []
+    ev, checks, fig5 = [], [], None
     for sid, s, d in _dem_profiles(results):
         pr = d["profile"]
         z, nu, p, T = (np.asarray(pr[k], float) for k in ("z", "nu", "p", "T"))
@@ -144,12 +144,18 @@ def claim_dem_layers(results: Results) -> dict[str, str]:
         dev_base = float(np.median(np.abs(p[base] / (c.f1(nu[base], en) * T[base]) - 1))) if base.any() else float("nan")
         ev.append(f"{sid}: ν core {nu_core:.3f}, base layer {nu_base:.3f}; |p/(f1T)−1| core {dev_core:.2f}, base {dev_base:.2f}")
         checks.append(nu_base < nu_core and dev_core < 0.15 and (not math.isfinite(dev_base) or dev_base > dev_core))
+        if (en, s["scenario"]["theta"]) == (0.7, 26.0):
+            fig5 = (checks[-1], dev_core)
     if not checks:
         return _row("3", claim, "no DEM profile", "not tested", "no DEM run produced a profile")
     fid = results.get("fidelity", "?")
+    at_fig5 = "" if fig5 is None else (
+        f"; the paper's Fig. 5 shows only e_n 0.7, 26°, where this run {'passes' if fig5[0] else 'fails'} "
+        f"(core {fig5[1]:.2f})")
     return _row("3", claim, "; ".join(ev), "reproduced" if all(checks) else "not reproduced",
                 f"per scenario: base-layer ν below core ν, |p/(f1 T) − 1| < 15 % in the dense core (CG and "
-                f"statistical error of a {fid}-level run), and larger near the base")
+                f"statistical error of a {fid}-level run), and larger near the base; every scene with DEM "
+                f"profiles must pass" + at_fig5)
 
 
 def claim_scale_dependency(results: Results) -> dict[str, str]:
@@ -263,7 +269,7 @@ def claim_ekt_beats_baselines(results: Results) -> dict[str, str]:
     claim = "EKT predicts the DEM base and top layers better than μ(I) and NGF."
     if _pipeline_level(results):
         return _pipeline_row("B1", claim, results)
-    ev, checks = [], []
+    ev, checks, fig5 = [], [], None
     for sid, s, d in _dem_profiles(results):
         errs = {**(s.get("errors") or {}), **(s.get("dem_bc_errors") or {})}
         routes = {**(s.get("routes") or {}), **(s.get("dem_bc_routes") or {})}
@@ -299,7 +305,7 @@ def claim_dem_boundaries_core(results: Results) -> dict[str, str]:
     claim = "With DEM's own boundary values (measured top and base), EKT reproduces the DEM core."
     if _pipeline_level(results):
         return _pipeline_row("B2", claim, results)
-    ev, checks = [], []
+    ev, checks, fig5 = [], [], None
     for sid, s, d in _dem_profiles(results):
         errs, routes = s.get("dem_bc_errors") or {}, s.get("dem_bc_routes") or {}
         best = None

@@ -428,6 +428,20 @@ def test_a_variant_goes_through_the_scene_stages_apart_from_the_paper_scenes(tmp
     mine, theirs = v["errors"]["algebraic"]["core"]["u"], parent["errors"]["algebraic"]["core"]["u"]
     assert mine["mean"] != pytest.approx(theirs["mean"])
     assert mine["mean"] - theirs["mean"] == pytest.approx(-(3.9 - 1.0), rel=1e-6)  # model − DEM, same model
+    # the report section sets the variant beside its parent: DEM numbers and both error norms
+    from validation import assemble
+
+    out = tmp_path / "report"
+    (out / "figures").mkdir(parents=True)
+    title, body = assemble._variant_section({"scenarios": scenes, "variant_scenes": got}, out / "figures", out)
+    dem_rows = json.loads((out / "variant_dem.json").read_text())
+    assert [r["scene"] for r in dem_rows] == ["en0.7-th24-base130", "en0.7-th24"]
+    assert [round(r["u_core"], 6) for r in dem_rows] == [3.9, 1.0]
+    err = {(r["route"], r["region"], r["field"]): r for r in json.loads((out / "variant_errors.json").read_text())}
+    row = err[("algebraic", "core", "u")]
+    assert row["rel_rms (variant DEM)"] == pytest.approx(mine["rel_rms"])
+    assert row["rel_rms (parent DEM)"] == pytest.approx(theirs["rel_rms"])
+    assert (out / "figures" / "profiles_en0.7-th24-base130.png").exists() and "en0.7-th24-base130" in body
     # with no entry, a variant is skipped (never simulated by validate)
     shutil.rmtree(dem_dataset.entry_dir(root, "paper", "lammps", "en0.7-th24-base130"))
     assert pipeline._variant_scenes(cache, scenes, cfg, cache_only=False) == {}

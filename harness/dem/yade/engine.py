@@ -57,8 +57,10 @@ class YadeEngine(ExternalEngine):
             status_path.unlink()
         cmd = [exe, "-n", f"-j{self.threads}", "-x", str(Path(script).resolve()), str(ctl_path.resolve())]
         offset = log_size(log_path)
+        # own session, as LAMMPS: a `nice`d harness keeps its niceness under scheduler autogroups
+        # (`harness.dem.engine.keep_niceness`); the child still dies with the harness.
         rc, wall, timed_out = run_streaming(cmd, workdir, log_path, str(control.get("segment")), timeout_s,
-                                            on_progress)
+                                            on_progress, own_session=True)
         if timed_out:
             return SegmentResult(False, "timeout", f"YADE segment killed after the {timeout_s:g} s timeout",
                                  returncode=rc, wall_s=wall)

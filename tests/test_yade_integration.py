@@ -358,3 +358,72 @@ def test_a_committed_entry_continues_the_same_trajectory_as_its_run(tmp_path):
     e1 = (tmp_path / "a" / "yade" / "en0.7-th26" / TINY.name / "energy.csv").read_text()
     e2 = (tmp_path / "b" / "yade" / "en0.7-th26" / TINY.name / "energy.csv").read_text()
     assert e1 == e2 and len(e1.splitlines()) > 10
+
+
+# ---------------------------------------------------------------- fixed boxes in the periodic cell
+_FLOOR_DRIVER = r'''
+import json, sys
+src = open(sys.argv[1]).read().rsplit("FLOWING = list(", 1)[0]  # the script's definitions, not its run
+exec(src)
+FLOWING = list(range(N_BASE, N_BASE + N_FLOWING))
+legacy = sys.argv[3] == "legacy"
+build()
+size = (LX, LY_CELL, LZ)
+boxes = [b for b in O.bodies if b is not None and b.shape.__class__.__name__ == "Box"]
+longest = max(2 * b.shape.extents[k] / size[k] for b in boxes for k in range(3))
+floor = [b for b in boxes if abs(b.state.pos[2] + b.shape.extents[2] - Z0) < 1e-9 and b.shape.extents[1] < 0.5 * LY_CELL]
+area = sum(4 * b.shape.extents[0] * b.shape.extents[1] for b in floor)
+# One sphere left over the exposed floor, at an unwrapped x three periods downstream, at rest
+keep = FLOWING[0]
+for b in list(O.bodies):
+    if b is not None and b.shape.__class__.__name__ == "Sphere" and b.id != keep:
+        O.bodies.erase(b.id)
+s = O.bodies[keep]
+s.state.pos = Vector3(3.3 * LX, 0.4 * LY_CELL, Z0 + 0.52)
+s.state.vel = Vector3(0, 0, 0)
+if legacy:  # the floor as it was: one box three periods long (allowBiggerThanPeriod)
+    for b in floor:
+        O.bodies.erase(b.id)
+    O.bodies.append(utils.box((0.5 * LX, 0.5 * LY_CELL, Z0 - 0.5), (1.5 * LX, 1.5 * LY_CELL, 0.5),
+                              material=O.materials[0], fixed=True, mask=MASK_FIXED))
+    O.engines = engines(0.0)
+    O.engines[1].allowBiggerThanPeriod = True
+O.save(sys.argv[2])
+O.load(sys.argv[2])
+retile_long_boxes()
+O.engines = engines(0.0)
+O.dt = DT
+O.run(int(1.0 / DT), True)
+print("RESULT " + json.dumps({"longest": longest, "floor_area": area, "cell_area": LX * LY_CELL,
+                              "z": O.bodies[keep].state.pos[2] - Z0}), flush=True)
+'''
+
+
+@pytest.mark.parametrize("walls", [False, True])
+def test_the_floor_holds_a_sphere_far_downstream_after_a_load(tmp_path, walls):
+    """No fixed box is longer than a quarter of the cell, the floor tiles cover the cell, and a sphere
+    resting on the bare floor at an unwrapped x three periods downstream stays on it over 1 (d/g)^½
+    after an O.load. The floor as it was (one box three periods long) lost such spheres: one fell
+    through it in a paper-level run (en0.7-th26, t = 947); a checkpoint holding such a box is
+    re-tiled on load (`retile_long_boxes`), which this also exercises for the legacy floor."""
+    from harness.dem.contact import ContactParameters
+    from yade_scripts.generate import generate
+
+    sc = SMOKE.apply(sc_mod.get("en0.5-th26-walls10x22" if walls else "en0.5-th26"))
+    c = ContactParameters.from_restitution(sc.en, sc.kn, sc.mu, sc.mu_wall)
+    script = tmp_path / "s.py"
+    script.write_text(generate(sc, "smoke", c))
+    driver = tmp_path / "driver.py"
+    driver.write_text(_FLOOR_DRIVER)
+    out = {}
+    for mode in ("tiled", "legacy"):
+        p = subprocess.run(["yade", "-n", "-j1", "-x", str(driver), str(script), str(tmp_path / f"{mode}.bin.gz"), mode],
+                           capture_output=True, text=True, timeout=300)
+        line = [ln for ln in p.stdout.splitlines() if ln.startswith("RESULT ")]
+        assert line, p.stdout[-2000:] + p.stderr[-2000:]
+        out[mode] = json.loads(line[0][7:])
+    assert out["tiled"]["longest"] <= 0.25 + 1e-9
+    assert out["tiled"]["floor_area"] == pytest.approx(out["tiled"]["cell_area"], rel=1e-12)
+    # resting on the floor: centre 0.5 d above it, less the static overlap m g / k_n (< 1e-3 d here)
+    for mode in ("tiled", "legacy"):
+        assert out[mode]["z"] == pytest.approx(0.5, abs=0.01), (mode, out)

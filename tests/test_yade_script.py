@@ -35,9 +35,9 @@ def test_sidewalls_only_with_sidewalls():
     for s in (off, on):
         assert "NewtonIntegrator(damping=0.0" in s  # YADE's default damping is 0.2
     assert "MU_WALL" in on and 'material(MU_WALL, "wall")' in on and "over a sidewall" in on
-    assert on.count("utils.box(") == 2  # floor + one box call in the wall loop
+    assert on.count("tiled_box(") == 4  # its definition, the call in retile_long_boxes, the floor, the wall loop
     assert "MU_WALL" not in off and "wall\")" not in off and "over a sidewall" not in off
-    assert off.count("utils.box(") == 1  # the floor only
+    assert off.count("tiled_box(") == 3  # the floor only
 
 
 def test_friction_switches_tangential_terms_and_rotation():

@@ -58,11 +58,10 @@ _LATERAL = {
 }
 _WALL_MATERIAL = '    wmat = O.materials.append(material(MU_WALL, "wall"))  # particle-wall friction 0.35'
 _WALLS = """\
-    # Flat frictional sidewalls: inner faces at y = 0 and y = LY (snapshot frame), from the floor
-    # bottom to WALL_TOP (< half the cell height, so the collider's z sweep sees them).
-    for yc in (Y0 - 0.5 * WALL_T, Y0 + LY + 0.5 * WALL_T):
-        O.bodies.append(utils.box((0.5 * LX, yc, 0.5 * (Z0 - 1.0 + WALL_TOP)), (1.5 * LX, 0.5 * WALL_T, 0.5 * (WALL_TOP - Z0 + 1.0)), material=wmat,
-                                  fixed=True, mask=MASK_FIXED))"""
+    # Flat frictional sidewalls: inner faces at y = 0 and y = LY (snapshot frame), over the whole
+    # period in x, from the floor bottom to WALL_TOP.
+    for ylo in (Y0 - WALL_T, Y0 + LY):
+        tiled_box((0.0, ylo, Z0 - 1.0), (LX, ylo + WALL_T, WALL_TOP), wmat)"""
 _ESCAPE_WALLS = "    bad |= (pos[:, 1] < Y0) | (pos[:, 1] > Y0 + LY) | (z > WALL_TOP)  # through or over a sidewall"
 _TANGENTIAL = "ks=2 * KT, cs=2 * GT, frictionAngle=math.atan(mu)"
 _NO_TANGENTIAL = "ks=0.0, cs=0.0, frictionAngle=0.0"

@@ -433,7 +433,15 @@ def test_a_variant_goes_through_the_scene_stages_apart_from_the_paper_scenes(tmp
 
     out = tmp_path / "report"
     (out / "figures").mkdir(parents=True)
-    title, body = assemble._variant_section({"scenarios": scenes, "variant_scenes": got}, out / "figures", out)
+    wall_run = {"scenario": "en0.5-th24-walls10x22-base165", "en": 0.5, "theta": 24.0, "level": "standard",
+                "engine": "lammps", "status": "ok", "mu_w": 0.16, "mu_w_se": 0.01,
+                "oscillation": {"ke_cv": 0.02, "h_cv": 0.004}}
+    title, body = assemble._variant_section({"scenarios": scenes, "variant_scenes": got,
+                                             "variant_sidewall_runs": [wall_run]}, out / "figures", out)
+    walls = json.loads((out / "variant_sidewalls.json").read_text())
+    assert walls == [{"scenario": "en0.5-th24-walls10x22-base165", "en": 0.5, "theta": 24.0, "level": "standard",
+                      "engine": "lammps", "status": "ok", "mu_w": 0.16, "mu_w_se": 0.01, "KE block CV": 0.02,
+                      "h block CV": 0.004}]
     dem_rows = json.loads((out / "variant_dem.json").read_text())
     assert [r["scene"] for r in dem_rows] == ["en0.7-th24-base130", "en0.7-th24"]
     assert [round(r["u_core"], 6) for r in dem_rows] == [3.9, 1.0]

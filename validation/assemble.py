@@ -57,9 +57,15 @@ def _variant_section(results: dict[str, Any], fig_dir: Path, out_dir: Path) -> t
     beside its parent scene: DEM numbers, error norms of every route, and the profile figure."""
     title = "Scene variants against the continuum routes"
     variants = {k: v for k, v in (results.get("variant_scenes") or {}).items() if v.get("scenario")}
+    walls = _variant_wall_rows(results)
+    report.write_table(out_dir, "variant_sidewalls", walls)
+    walls_html = ("<h3>Sidewall scene variants (best committed level)</h3><p>status, μ_w from the core s/p "
+                  "(eq. 51) where the run has profiles, and the spread of 10 (d/g)<sup>½</sup> block means of KE "
+                  "and h (claims 5, 6b; the claims themselves use the paper scenes only).</p>"
+                  + report.table_html(walls, list(walls[0].keys()), "status")) if walls else ""
     if not variants:
         return title, ("<p class='missing'><em>Not yet computed: no scenario variant (validation/scenarios/variants/) "
-                       "with committed DEM data at this level.</em></p>")
+                       "with committed DEM data at this level.</em></p>" + walls_html)
     dem_rows, err_rows, figs = [], [], []
     for vid, v in variants.items():
         parent = results["scenarios"].get(v["parent"]) or {}
@@ -87,7 +93,15 @@ def _variant_section(results: dict[str, Any], fig_dir: Path, out_dir: Path) -> t
                    "its number of glued spheres.</p><ul>" + desc + "</ul>"
                    + report.table_html(dem_rows, ["variant", "scene", "engine", *VARIANT_DEM_FIELDS], "status")
                    + report.table_html(err_rows, list(err_rows[0].keys()) if err_rows else ["variant"])
-                   + "".join(figs))
+                   + "".join(figs) + walls_html)
+
+
+def _variant_wall_rows(results: dict[str, Any]) -> list[dict[str, Any]]:
+    """One row per sidewall scene variant's committed run (`validation.stage_compare.sidewall_runs`)."""
+    return [{**{k: r.get(k) for k in ("scenario", "en", "theta", "level", "engine", "status", "mu_w", "mu_w_se")},
+             "KE block CV": (r.get("oscillation") or {}).get("ke_cv"),
+             "h block CV": (r.get("oscillation") or {}).get("h_cv")}
+            for r in results.get("variant_sidewall_runs") or []]
 
 
 def _messages(results: dict[str, Any]) -> list[dict[str, Any]]:

@@ -171,6 +171,10 @@ def _sweep(ids: list[str] | None, cfg: ValidateConfig, cache_only: bool,
     levels = [lv for lv in reversed(LEVELS) if LEVELS.index(lv) <= LEVELS.index(cfg.fidelity)]
     results["sidewall_runs"] = guard("sidewall_runs", "all", lambda: {"runs": cmpr.sidewall_runs(
         everything, cfg.results_root, cfg.engines, levels)}, cfg.log).get("runs", [])
+    # the sidewall scene variants the same way (reported with the variants, never in the claims)
+    variant_scs = [v for v, _ in dem_dataset.variant_scenarios([sc.id for sc in everything])]
+    results["variant_sidewall_runs"] = guard("variant_sidewall_runs", "all", lambda: {"runs": cmpr.sidewall_runs(
+        variant_scs, cfg.results_root, cfg.engines, levels)}, cfg.log).get("runs", [])
     fitted = {e["wall_fit"]["scenario"] for e in results["scenarios"].values() if e.get("wall_fit")}
     results["wall_fits"] = [e["wall_fit"] for e in results["scenarios"].values() if e.get("wall_fit")] + [
         r for r in results["sidewall_runs"] if "mu_w" in r and r["scenario"] not in fitted]

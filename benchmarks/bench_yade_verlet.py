@@ -8,9 +8,10 @@ runs/yade/en0.7-th26/paper), else the scene built and run tilted for ``--t-warm`
 VERLET_DIST, `yade_scripts.generate`) runs ``--t`` from that same checkpoint. Candidates
 alternate (a, b, c, a, b, c, ...; ``--rounds``) because absolute rates drift by +-25 % within
 minutes on this shared machine; reported: the median steps/s per candidate and the median of
-the per-round ratios to YADE's default -0.5. Every candidate must end with the same number of
-contacts as the default: the collider decides which pairs are checked, not which touch (a
-candidate that misses contacts would show here as a different contact count). Writes
+the per-round ratios to YADE's default -0.5. The collider decides which pairs are checked, not
+which touch, so every candidate should end in the default's state up to round-off amplified over
+the run: the largest relative difference of the end kinetic energy from the default's is
+reported (a candidate that missed contacts would differ by the flow's own fluctuations). Writes
 benchmarks/results/yade_verlet.json. Not a test.
 
     .venv/bin/python benchmarks/bench_yade_verlet.py [--from-run DIR] [--rounds 3] [--t 0.4] [--values -0.5,-0.2,-0.1,-0.05]

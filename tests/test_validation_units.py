@@ -132,7 +132,8 @@ def test_a_crystallized_dem_run_is_evidence_against_a_steady_flow_there():
     row = claims.claim_dem_range(res)
     assert row["verdict"] == "not reproduced" and "ordered" in row["evidence"]
     # a steady scene variant (another base) is named in the evidence but cannot change the verdict
-    res["variant_scenes"] = {"en0.7-th24-base130": {"dem": {"status": "ok"}, "parent": "en0.7-th24"}}
+    res["variant_scenes"] = {"en0.7-th24-base130": {"dem": {"status": "ok"}, "parent": "en0.7-th24",
+                                                    "scenario": {"id": "en0.7-th24-base130", "sidewalls": False}}}
     row = claims.claim_dem_range(res)
     assert row["verdict"] == "not reproduced" and "en0.7-th24-base130: ok" in row["evidence"]
 

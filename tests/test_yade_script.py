@@ -37,7 +37,7 @@ def test_sidewalls_only_with_sidewalls():
     assert "MU_WALL" in on and 'material(MU_WALL, "wall")' in on and "over a sidewall" in on
     assert on.count("tiled_box(") == 4  # its definition, the call in retile_long_boxes, the floor, the wall loop
     assert "MU_WALL" not in off and "wall\")" not in off and "over a sidewall" not in off
-    assert off.count("tiled_box(") == 3  # the floor only
+    assert off.count("tiled_box(") == 3  # its definition, the call in retile_long_boxes, the floor
 
 
 def test_friction_switches_tangential_terms_and_rotation():

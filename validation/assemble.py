@@ -64,6 +64,8 @@ def _variant_section(results: dict[str, Any], fig_dir: Path, out_dir: Path) -> t
                   "and h (claims 5, 6b; the claims themselves use the paper scenes only).</p>"
                   + report.table_html(walls, list(walls[0].keys()), "status")) if walls else ""
     if not variants:
+        report.write_table(out_dir, "variant_dem", [])
+        report.write_table(out_dir, "variant_errors", [])
         return title, ("<p class='missing'><em>Not yet computed: no scenario variant (validation/scenarios/variants/) "
                        "with committed DEM data at this level.</em></p>" + walls_html)
     dem_rows, err_rows, figs = [], [], []

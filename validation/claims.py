@@ -206,7 +206,8 @@ def claim_dem_range(results: Results) -> dict[str, str]:
     if not verdicts:
         return _row("6", claim, "no DEM runs", "not tested", "missing results")
     ev = ", ".join(f"{sc['id']}: {v}" for sc, v in verdicts)
-    variants = [(vid, (v.get("dem") or {}).get("status")) for vid, v in (results.get("variant_scenes") or {}).items()]
+    variants = [(vid, (v.get("dem") or {}).get("status")) for vid, v in (results.get("variant_scenes") or {}).items()
+                if not (v.get("scenario") or {}).get("sidewalls", True) and (v.get("dem") or {}).get("status")]
     if variants:  # named side questions (e.g. another base): shown, never counted
         ev += "; scene variants (not counted): " + ", ".join(f"{vid}: {st}" for vid, st in variants)
     ok = all(v == "ok" for _, v in verdicts)
@@ -269,7 +270,7 @@ def claim_ekt_beats_baselines(results: Results) -> dict[str, str]:
     claim = "EKT predicts the DEM base and top layers better than μ(I) and NGF."
     if _pipeline_level(results):
         return _pipeline_row("B1", claim, results)
-    ev, checks, fig5 = [], [], None
+    ev, checks = [], []
     for sid, s, d in _dem_profiles(results):
         errs = {**(s.get("errors") or {}), **(s.get("dem_bc_errors") or {})}
         routes = {**(s.get("routes") or {}), **(s.get("dem_bc_routes") or {})}
@@ -305,7 +306,7 @@ def claim_dem_boundaries_core(results: Results) -> dict[str, str]:
     claim = "With DEM's own boundary values (measured top and base), EKT reproduces the DEM core."
     if _pipeline_level(results):
         return _pipeline_row("B2", claim, results)
-    ev, checks, fig5 = [], [], None
+    ev, checks = [], []
     for sid, s, d in _dem_profiles(results):
         errs, routes = s.get("dem_bc_errors") or {}, s.get("dem_bc_routes") or {}
         best = None

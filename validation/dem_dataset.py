@@ -404,12 +404,13 @@ def _layering_series(e: Entry) -> dict[str, Any] | None:
 VARIANT_SCENARIOS = Path(__file__).resolve().parent / "scenarios" / "variants"
 
 
-def variant_scenarios(parent_ids, variants_dir: str | Path = VARIANT_SCENARIOS) -> list[tuple[Any, str]]:
-    """(scenario, parent id) of every scenario variant in ``variants_dir`` whose id extends one of
-    ``parent_ids`` by ``-suffix`` (the parent: the longest such id)."""
+def variant_scenarios(parent_ids, variants_dir: str | Path | None = None) -> list[tuple[Any, str]]:
+    """(scenario, parent id) of every scenario variant in ``variants_dir`` (default
+    `VARIANT_SCENARIOS`) whose id extends one of ``parent_ids`` by ``-suffix`` (the parent: the
+    longest such id)."""
     from harness import scenarios as sc_mod
 
-    d = Path(variants_dir)
+    d = Path(VARIANT_SCENARIOS if variants_dir is None else variants_dir)
     if not d.is_dir():
         return []
     out = []
@@ -421,7 +422,7 @@ def variant_scenarios(parent_ids, variants_dir: str | Path = VARIANT_SCENARIOS) 
 
 
 def variant_profiles(parent_ids, fidelity: str, engines, results_root: str | Path = RESULTS_DIR,
-                     variants_dir: str | Path = VARIANT_SCENARIOS) -> dict[str, dict[str, Any]]:
+                     variants_dir: str | Path | None = None) -> dict[str, dict[str, Any]]:
     """{variant id: {parent, engine, status, profile (w = 1 + eq. 17), description}} of every
     scenario variant (`variant_scenarios`) whose committed entry at ``fidelity`` has profiles."""
     out = {}

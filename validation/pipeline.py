@@ -163,7 +163,8 @@ def _sweep(ids: list[str] | None, cfg: ValidateConfig, cache_only: bool,
             cfg.log(f"[{n}/{len(everything)}] {sc.id}" + ("" if compute else " (from cache)"))
         results["scenarios"][sc.id] = _scenario(cache, sc, cfg, runs, compute)
 
-    results["variant_scenes"] = _variant_scenes(cache, results["scenarios"], cfg, cache_only or bool(ids))
+    results["variant_scenes"] = guard("variant_scenes", "all", lambda: {"scenes": _variant_scenes(
+        cache, results["scenarios"], cfg, cache_only or bool(ids))}, cfg.log).get("scenes", {})
 
     from harness.dem.fidelity import ORDER as LEVELS
 
@@ -172,9 +173,9 @@ def _sweep(ids: list[str] | None, cfg: ValidateConfig, cache_only: bool,
     results["sidewall_runs"] = guard("sidewall_runs", "all", lambda: {"runs": cmpr.sidewall_runs(
         everything, cfg.results_root, cfg.engines, levels)}, cfg.log).get("runs", [])
     # the sidewall scene variants the same way (reported with the variants, never in the claims)
-    variant_scs = [v for v, _ in dem_dataset.variant_scenarios([sc.id for sc in everything])]
     results["variant_sidewall_runs"] = guard("variant_sidewall_runs", "all", lambda: {"runs": cmpr.sidewall_runs(
-        variant_scs, cfg.results_root, cfg.engines, levels)}, cfg.log).get("runs", [])
+        [v for v, _ in dem_dataset.variant_scenarios([sc.id for sc in everything])], cfg.results_root, cfg.engines,
+        levels)}, cfg.log).get("runs", [])
     fitted = {e["wall_fit"]["scenario"] for e in results["scenarios"].values() if e.get("wall_fit")}
     results["wall_fits"] = [e["wall_fit"] for e in results["scenarios"].values() if e.get("wall_fit")] + [
         r for r in results["sidewall_runs"] if "mu_w" in r and r["scenario"] not in fitted]

@@ -4,7 +4,7 @@ The template ``chute.py.in`` holds the parts every chute needs; this module writ
 block at the top and inserts only the blocks the scene's effects call for
 (`harness.scenarios.Scenario.effects`), so each script is that scene's driver and nothing else:
 
-- ``sidewalls``: the wall parameters and material (friction μ_wall), the two flat wall boxes,
+- ``sidewalls``: the wall parameters and material (friction μ_wall), the two flat walls (tiled boxes),
   the escape check through the walls and the confined y direction (base layout, lattice,
   snapshot frame); without it the y direction is periodic and the script holds no wall code.
 - ``friction`` (μ > 0): tangential springs and dashpots (k_t = 2/7 k_n, γ_t = 2/7 γ_n) and free
@@ -28,8 +28,8 @@ TEMPLATE = Path(__file__).with_name("chute.py.in")
 
 #: Sidewall thickness (d) and the gap between wall and cell boundary in y.
 WALL_T = 1.0
-#: Walls reach 0.45 of the cell height: under half, so that the collider's initial z sweep
-#: finds their contacts (it misses bodies longer than half the period along its sweep axis).
+#: Walls reach 0.45 of the cell height, far above the free surface (a sphere over them counts as
+#: escaped); they are built from tiles (`tiled_box` in the template), as is the floor.
 WALL_HEIGHT_FRACTION = 0.45
 
 #: The collider's Verlet distance (YADE's ``verletDist``; negative = times the smallest radius):
@@ -60,8 +60,8 @@ _WALL_MATERIAL = '    wmat = O.materials.append(material(MU_WALL, "wall"))  # pa
 _WALLS = """\
     # Flat frictional sidewalls: inner faces at y = 0 and y = LY (snapshot frame), over the whole
     # period in x, from the floor bottom to WALL_TOP.
-    for ylo in (Y0 - WALL_T, Y0 + LY):
-        tiled_box((0.0, ylo, Z0 - 1.0), (LX, ylo + WALL_T, WALL_TOP), wmat)"""
+    for y_wall in (Y0 - WALL_T, Y0 + LY):  # the lower face of each wall
+        tiled_box((0.0, y_wall, Z0 - 1.0), (LX, y_wall + WALL_T, WALL_TOP), wmat)"""
 _ESCAPE_WALLS = "    bad |= (pos[:, 1] < Y0) | (pos[:, 1] > Y0 + LY) | (z > WALL_TOP)  # through or over a sidewall"
 _TANGENTIAL = "ks=2 * KT, cs=2 * GT, frictionAngle=math.atan(mu)"
 _NO_TANGENTIAL = "ks=0.0, cs=0.0, frictionAngle=0.0"

@@ -480,3 +480,13 @@ def test_claim_3_tests_every_scene_and_names_the_papers_fig5_case():
     both = {"fidelity": "paper", "scenarios": {"a": scene(0.7, 26.0, 1.0), "b": scene(0.5, 26.0, 1.4)}}
     row = claims.claim_dem_layers(both)
     assert row["verdict"] == "not reproduced" and "core 0.40" in row["evidence"] and "passes" in row["why"]
+
+
+def test_claim_5_names_the_sidewall_runs_that_gave_no_profile():
+    runs = [{"scenario": "en0.7-th24-walls10x22", "level": "standard", "engine": "lammps", "status": "ordered"}]
+    row = claims.claim_wall_friction({"fidelity": "paper", "sidewall_runs": runs, "wall_fits": []})
+    assert row["verdict"] == "not tested" and "en0.7-th24-walls10x22 (standard, lammps): ordered" in row["evidence"]
+    assert claims.claim_wall_friction({"fidelity": "paper"})["evidence"] == "no sidewall DEM run"
+    fit = {"scenario": "en0.5-th26-walls10x22", "mu_w": 0.16, "mu_w_se": 0.01}
+    assert claims.claim_wall_friction({"fidelity": "paper", "sidewall_runs": runs, "wall_fits": [fit]})["verdict"] == \
+        "reproduced"

@@ -184,6 +184,11 @@ def claim_wall_friction(results: Results) -> dict[str, str]:
         return _pipeline_row("5", claim, results)
     fits = results.get("wall_fits", [])
     if not fits:
+        runs = results.get("sidewall_runs") or []
+        if runs:  # runs without profiles: every one stopped before averaging (e.g. crystallized)
+            ev = "; ".join(f"{r['scenario']} ({r.get('level')}, {r.get('engine')}): {r.get('status')}" for r in runs)
+            return _row("5", claim, ev, "not tested", "no sidewall run has profiles to fit μ_w on ('ordered' = the "
+                        "flow crystallized into sliding layers and was not averaged)")
         return _row("5", claim, "no sidewall DEM run", "not tested", "no DEM profile with sidewalls")
     ev = "; ".join(f"{f['scenario']}" + (f" ({f['level']}, {f['engine']})" if f.get("level") else "")
                    + f": μ_w = {f['mu_w']:.3f} ± {f['mu_w_se']:.3f}" for f in fits)

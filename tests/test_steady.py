@@ -167,3 +167,4 @@ def test_correlated_noise_within_a_wide_band_passes():
     ok = sum(steady.steady_verdict(t, {"KE": 100 + ar1(len(t), 0.9, 0.5 / math.sqrt(1 - 0.81), rng)}, 60.0,
                                    0.03).steady for _ in range(20))
     assert ok >= 18  # noise (sd 1.1 %) small against the 3 % band: nearly always accepted
+

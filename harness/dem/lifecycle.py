@@ -291,7 +291,25 @@ class _Run:
         if st["phase"] != "done":
             st["resumes"] = st.get("resumes", 0) + 1
         self.rollback(st)
+        self.restart_average_if_snapshots_lost(st)
         return st
+
+    def restart_average_if_snapshots_lost(self, st: dict) -> None:
+        """A run resumed in its averaging phase without all its snapshots (a resume bundle keeps
+        checkpoints, never snapshots) starts its averaging window again here: averages and the
+        time averaged then describe the same snapshots. Recorded in the state and the message."""
+        if st["phase"] != "average" or not st.get("snapshot_index"):
+            return
+        have = sorted(self.snapdir.glob("snap_*.npz")) if self.snapdir.exists() else []
+        if len(have) >= st["snapshot_index"]:
+            return
+        for f in have:
+            f.unlink()
+        st.setdefault("avg_restarts", []).append({"t": st["t"], "snapshots_lost": st["snapshot_index"] - len(have),
+                                                  "t_avg0_was": st["t_avg0"]})
+        self.notes.append(f"averaging restarted at t = {st['t']:.1f} on resume: {st['snapshot_index'] - len(have)} "
+                          f"of {st['snapshot_index']} snapshots of the earlier window were not kept")
+        st["t_avg0"] = st["t"]
 
     def rollback(self, st: dict) -> None:
         """Delete outputs newer than the state (snapshots beyond its index, later segments)."""
@@ -617,7 +635,7 @@ class _Run:
             "steady_state": st.get("verdict"),
             "core": st.get("core"),
             "layering": st.get("order", []), "t_ordered": st.get("t_ordered"),
-            "segments": st["segments"], "resumes": st.get("resumes", 0), "segment_retries": st.get("retries", []),
+            "segments": st["segments"], "resumes": st.get("resumes", 0), "avg_restarts": st.get("avg_restarts", []), "segment_retries": st.get("retries", []),
             "recovered_from_corrupt": st.get("recovered", []), "start_from": st.get("start_from"),
             "status": status, "message": message, "failure": failure,
             "host": platform.node(), "python": sys.version.split()[0],

@@ -11,7 +11,7 @@ def test_a_resumed_average_without_its_snapshots_starts_its_window_again(tmp_pat
 
     snap = tmp_path / "snapshots"
     snap.mkdir()
-    run = SimpleNamespace(snapdir=snap, notes=[])
+    run = SimpleNamespace(dir=tmp_path, snapdir=snap, notes=[])
     for i in range(3):
         (snap / f"snap_{i:06d}.npz").write_bytes(b"x")
     st = {"phase": "average", "snapshot_index": 3, "t": 500.0, "t_avg0": 400.0}

@@ -13,6 +13,7 @@ from __future__ import annotations
 import json
 import math
 import os
+import shutil
 import signal
 import subprocess
 import sys
@@ -166,6 +167,30 @@ def test_kill_and_resume_matches_uninterrupted(smoke_run, tmp_path):
         a, b = ref.core[f"{k}_core"], res.core[f"{k}_core"]
         se = max(ref.core[f"{k}_core_relse"], res.core[f"{k}_core_relse"]) * abs(a)
         assert abs(a - b) <= 3 * se + 0.01 * abs(a), (k, a, b, se)
+
+
+def test_an_averaging_window_continues_across_a_stop_from_its_partial_average(tmp_path):
+    """A run stopped while averaging whose snapshots do not survive the stop (a resume bundle keeps
+    checkpoints and partial averages only) continues its window: the resumed run ends with every
+    snapshot of the window counted, no averaging restart, and its export combines the chunk with
+    the later snapshots."""
+    from harness.dem import chunks
+    from validation import dem_dataset
+
+    expr = "TINY.with_(avg_t_min=3.0, avg_t_max=3.0)"
+    run_dir, st = _start_and_kill(tmp_path, expr, lambda s: s["phase"] == "average" and s["snapshot_index"] >= 4)
+    assert dem_dataset.reduce_to_chunk(run_dir, upto=st["snapshot_index"], log=lambda m: None) is not None
+    shutil.rmtree(run_dir / "snapshots")  # what a new session has: the bundle, no snapshots
+    fid = TINY.with_(avg_t_min=3.0, avg_t_max=3.0)
+    res = run_scenario("en0.5-th26", fid, root=str(tmp_path), progress=False)
+    assert res.failure is None, res.message
+    prov = json.loads(Path(res.result_dir, "provenance.json").read_text())
+    assert prov["avg_restarts"] == [] and prov["resumes"] >= 1
+    # 3 (d/g)^1/2 of averaging at one snapshot per 0.5: six snapshots, the chunk's and the resumed run's
+    assert res.n_snapshots == 6 and res.core["n_snapshots"] == 6
+    assert [(c.i0, c.i1) for c in chunks.list_chunks(run_dir)] == [(0, st["snapshot_index"])]
+    prof = dem_dataset.coarse_grain_run(run_dir, False, 60.0)
+    assert prof["w1"].attrs["n_snapshots"] == 6 and "combined from 2" in prof["w1"].attrs["stderr"]
 
 
 # ---------------------------------------------------------------- corrupted checkpoints

@@ -33,6 +33,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Callable
 
+import numpy as np
 import pandas as pd
 
 from continuum.fileio import atomic_write_text
@@ -115,7 +116,10 @@ def layering_history(run_dir: str | Path, engine: str) -> pd.DataFrame:
                 except (ValueError, OSError, subprocess.SubprocessError):
                     continue  # an unreadable checkpoint is one missing point of the history
                 rows.append(dict(source="checkpoint", t=t, **_lay_row(order.layering(z, top))))
-    for sp in snapshots(run_dir):
+    parts, snaps = window(run_dir)
+    for c in parts:  # snapshots kept as partial averages carry their layering
+        rows += [dict(source="snapshot", **r) for r in c.meta().get("layering", [])]
+    for sp in snaps:
         try:
             s = load_snapshot(sp)
         except ValueError:
@@ -131,28 +135,141 @@ def _lay_row(lay) -> dict:
 
 
 def coarse_grain_run(run_dir: str | Path, sidewalls: bool, lz: float) -> dict[str, pd.DataFrame]:
-    """CG profiles of a finished run at the widths of `WIDTHS` (paper Sec. 2.2), as DataFrames.
+    """CG profiles of a run's averaging window at the widths of `WIDTHS` (paper Sec. 2.2), as
+    DataFrames: of its snapshots, or, where they were not kept, of its partial averages
+    (`harness.dem.chunks`, written by `reduce_to_chunk`) and the snapshots after them, combined
+    (`harness.cg.combine.combine_frames`). Each frame's ``attrs`` carry the CG summary (base
+    scalars included)."""
+    from harness.cg.combine import combine_frames
 
-    w = 1 d on 400 points over the CG's default grid (it covers every kernel's support, so the
-    energy flux vanishes at its ends, as the energy budget needs); w = 0.1 d resolves the
-    layering, so its grid spacing is w/2 and it covers only the flow (z from 0 to 3 d above the
-    w = 1 free surface). Each frame's ``attrs`` carry the CG summary (base scalars included).
-    """
-    from harness import coarse_grain as cg
-
-    snaps = snapshots(run_dir)
-    if not snaps:
+    parts, snaps = window(run_dir)
+    if not parts and not snaps:
         raise RuntimeError(f"no snapshots in {run_dir}")
     axis = "yz" if sidewalls else "z"
+    frames = [read_profiles(c.path) for c in parts]
+    for f in frames:  # the exact grid (a CSV keeps 8 digits of it)
+        for k, (lo, hi, n) in parts[0].meta()["grids"].items():
+            f[k]["z"] = np.linspace(lo, hi, int(n))
+    if snaps:
+        frames.append(_coarse_grain(snaps, axis, lz, parts[0].meta()["grids"] if parts else None)[0])
+    return {k: combine_frames([f[k] for f in frames]) for k in WIDTHS}
 
-    def at(name: str, z_range: tuple[float, float] | None, points: int) -> pd.DataFrame:
+
+def _coarse_grain(snaps: list[Path], axis: str, lz: float, grids: dict | None = None):
+    """(frames, grids) of snapshot files at the `WIDTHS`. Without ``grids``: w = 1 d on 400
+    points over the CG's default grid (it covers every kernel's support, so the energy flux
+    vanishes at its ends, as the energy budget needs); w = 0.1 d resolves the layering, so its
+    grid spacing is w/2 and it covers only the flow (z from 0 to 3 d above the w = 1 free
+    surface). ``grids`` ({name: [lo, hi, points]}) fixes them (a later part of one window)."""
+    from harness import coarse_grain as cg
+
+    def at(name: str, lo_hi_n) -> pd.DataFrame:
         w, correct, _ = WIDTHS[name]
+        z_range, points = (None, 400) if lo_hi_n is None else ((lo_hi_n[0], lo_hi_n[1]), int(lo_hi_n[2]))
         return cg.coarse_grain_series(snaps, axis=axis, w=w, points=points, correct_scale=correct, z_range=z_range)
 
-    w1 = at("w1", None, 400)
-    h = compare.free_surface(w1["z"].to_numpy(), w1["nu"].to_numpy())
-    top = min(lz, (h if math.isfinite(h) else lz) + 3.0)
-    return {"w1": w1, "w1_raw": at("w1_raw", None, 400), "w01": at("w01", (0.0, top), int(top / 0.05) + 1)}
+    g = grids or {}
+    w1 = at("w1", g.get("w1"))
+    if "w01" not in g:
+        h = compare.free_surface(w1["z"].to_numpy(), w1["nu"].to_numpy())
+        top = min(lz, (h if math.isfinite(h) else lz) + 3.0)
+        g = dict(g, w01=[0.0, top, int(top / 0.05) + 1])
+    frames = {"w1": w1, "w1_raw": at("w1_raw", g.get("w1_raw")), "w01": at("w01", g["w01"])}
+    used = {k: [float(f.attrs["zmin"]), float(f.attrs["zmax"]), len(f)] for k, f in frames.items()}
+    return frames, used
+
+
+def _state(run_dir: Path) -> dict:
+    try:
+        return json.loads((Path(run_dir) / "state.json").read_text())
+    except (OSError, ValueError):
+        return {}
+
+
+def window(run_dir: str | Path) -> tuple[list, list[Path]]:
+    """(chunks, snapshot files) of the run's averaging window (`harness.dem.chunks.sources` of
+    ``[avg_i0, snapshot_index)`` in its state); every snapshot file when the window is not
+    covered or the run has no state (an older run)."""
+    from harness.dem import chunks
+
+    st = _state(Path(run_dir))
+    i0, i1 = chunks.window_start(st, Path(run_dir)), st.get("snapshot_index")
+    src = chunks.sources(Path(run_dir), i0, i1) if i1 is not None and i1 > i0 else None
+    return src if src is not None else ([], snapshots(run_dir))
+
+
+def _scene_of(run_dir: Path) -> dict:
+    """sidewalls, lz, n_base of a run's effective scene: its ``scene.json`` (written when the run
+    starts) or the ``effective_scenario`` of an earlier provenance.json."""
+    from harness.dem.lifecycle import SCENE_FILE
+
+    for name, key in ((SCENE_FILE, None), ("provenance.json", "effective_scenario")):
+        try:
+            d = json.loads((run_dir / name).read_text())
+        except (OSError, ValueError):
+            continue
+        d = d.get(key) if key else d
+        if d:
+            return {"sidewalls": bool(d.get("sidewalls", False)), "lz": float(d.get("lz", 60.0)),
+                    "n_base": int(d.get("n_base", 1))}
+    raise ValueError(f"{run_dir}: neither {SCENE_FILE} nor provenance.json names the effective scene")
+
+
+#: Fewest snapshots a partial average is made of (the blocking estimator needs 4 blocks).
+MIN_CHUNK_SNAPSHOTS = 4
+
+
+def reduce_to_chunk(run_dir: str | Path, upto: int | None = None, log: Callable[[str], None] = print):
+    """Reduce the averaging window's snapshots not yet in a chunk, up to index ``upto`` (default:
+    the state's ``snapshot_index``), to one partial average (`harness.dem.chunks`): the CG
+    profiles at the `WIDTHS` (grids fixed by the window's first chunk), the stopping rule's slab
+    statistics and the snapshots' layering. Returns the chunk, or None (not averaging, or fewer
+    than `MIN_CHUNK_SNAPSHOTS` new snapshots). Raises ValueError when a snapshot of the range is
+    missing."""
+    import time
+
+    from harness.dem import chunks, order
+    from harness.dem import profiles as slab
+    from harness.snapshot import load_snapshot
+
+    run_dir = Path(run_dir)
+    st = _state(run_dir)
+    if st.get("phase") != "average":
+        log(f"{run_dir}: not averaging (phase {st.get('phase')!r}): nothing to reduce")
+        return None
+    i0 = chunks.window_start(st, run_dir)
+    i1 = int(st["snapshot_index"] if upto is None else upto)
+    parts = chunks.contiguous(run_dir, i0, i1)
+    at = parts[-1].i1 if parts else i0
+    files = chunks.snapshot_files(run_dir, at, i1)
+    if len(files) < i1 - at:
+        missing = sorted(set(range(at, i1)) - set(files))
+        raise ValueError(f"{run_dir}: snapshots {missing[:5]}{'...' if len(missing) > 5 else ''} of the window "
+                         f"[{at}, {i1}) are missing: cannot reduce them")
+    if i1 - at < MIN_CHUNK_SNAPSHOTS:
+        log(f"{run_dir}: {i1 - at} new snapshot(s) since the last chunk (fewer than {MIN_CHUNK_SNAPSHOTS}): "
+            "no chunk written")
+        return None
+    paths = [files[i] for i in range(at, i1)]
+    sc = _scene_of(run_dir)
+    frames, grids = _coarse_grain(paths, "yz" if sc["sidewalls"] else "z", sc["lz"],
+                                  parts[0].meta()["grids"] if parts else None)
+    top = order.base_top(sc["n_base"])
+    lay = []
+    for p in paths:
+        s = load_snapshot(p)
+        lay.append(dict(t=float(s.time), **_lay_row(order.layering(s.pos[~s.fixed, 2], top))))
+    meta = {"n_snapshots": len(paths), "t_first": frames["w1"].attrs["t_first"],
+            "t_last": frames["w1"].attrs["t_last"], "grids": grids, "cg_code": cg_code(), "layering": lay,
+            "written": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime())}
+
+    def files_of(stage: Path) -> None:
+        write_profiles(stage, frames)
+        (stage / chunks.SLAB).write_text(json.dumps(slab.slab_stats(paths)) + "\n")
+
+    c = chunks.write_chunk(run_dir, at, i1, meta, files_of)
+    log(f"{run_dir}: snapshots [{at}, {i1}) (t {meta['t_first']:.1f}-{meta['t_last']:.1f}) kept as {c.path.name}")
+    return c
 
 
 #: File of an entry holding each width's CG summary (``DataFrame.attrs``: grid, base scalars).
@@ -221,11 +338,13 @@ def export_run(run_dir: str | Path, dest: str | Path = RESULTS_DIR, log: Callabl
     final.parent.mkdir(parents=True, exist_ok=True)
     stage = Path(tempfile.mkdtemp(dir=final.parent, prefix=f".{sid}.export."))
     try:
-        names = []
+        names, profiles = [], {}
         if status.get("status") == "ordered":
             log(f"dem-export {engine}/{sid}/{fid}: crystallized (ordered): records and series only, no profiles")
-        elif snapshots(run_dir):
-            log(f"dem-export {engine}/{sid}/{fid}: coarse-graining {len(snapshots(run_dir))} snapshots at w = 1, "
+        elif any(window(run_dir)):
+            parts, snaps = window(run_dir)
+            kept = f" and {len(parts)} partial average(s) of {sum(c.n for c in parts)}" if parts else ""
+            log(f"dem-export {engine}/{sid}/{fid}: coarse-graining {len(snaps)} snapshots{kept} at w = 1, "
                 "1 (eq. 17), 0.1")
             profiles = coarse_grain_run(run_dir, bool(eff.get("sidewalls", False)), float(eff.get("lz", 60.0)))
             names = write_profiles(stage, profiles)
@@ -255,7 +374,8 @@ def export_run(run_dir: str | Path, dest: str | Path = RESULTS_DIR, log: Callabl
         cg = cg_code()
         payload = {"scenario": sid, "engine": engine, "fidelity": fid, "status": status.get("status"),
                    "run_dir": str(run_dir), "cg_code": cg, "checkpoint": checkpoint,
-                   "n_snapshots": len(snapshots(run_dir)), "widths": {k: v[:2] for k, v in WIDTHS.items()}}
+                   "n_snapshots": int(profiles["w1"].attrs["n_snapshots"]) if profiles else 0,
+                   "widths": {k: v[:2] for k, v in WIDTHS.items()}}
         write_manifest(stage, entry_key(prov, cg), payload, names)
         os.chmod(stage, 0o755)
         old = None

@@ -207,3 +207,4 @@ def coarse_grain_series(paths: Iterable[str | os.PathLike], axis: str = "z", w: 
     for p in paths:
         acc.add(load_snapshot(p))
     return acc.frame()
+

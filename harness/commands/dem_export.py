@@ -22,6 +22,13 @@ def register(sub) -> None:
     p.add_argument("run_dirs", nargs="+", metavar="RUN_DIR", help="finished run directories")
     p.add_argument("--dest", default=None, help="results root (default: validation/results of this project)")
     p.add_argument("--json", action="store_true", help="print the written entries as JSON")
+    p.add_argument("--chunk", action="store_true",
+                   help="instead of exporting: reduce each RUN_DIR's averaging snapshots so far (a run still "
+                   "going, or stopped) to a partial average in RUN_DIR/avg_chunks/, which a resume bundle keeps "
+                   "and a resumed run's averaging window continues from (harness.dem.chunks)")
+    p.add_argument("--upto", type=int, default=None, metavar="N",
+                   help="with --chunk: reduce snapshots up to index N (exclusive; default: the run state's "
+                   "snapshot_index)")
     p.set_defaults(func=run)
 
 
@@ -30,6 +37,18 @@ def run(args: argparse.Namespace) -> int:
 
     dest = args.dest or dem_dataset.RESULTS_DIR
     log = (lambda m: print(m, file=sys.stderr, flush=True))
+    if args.chunk:
+        made = []
+        for d in args.run_dirs:
+            try:
+                c = dem_dataset.reduce_to_chunk(d, args.upto, log=log)
+            except ValueError as exc:
+                print(f"harness dem-export --chunk: {exc}", file=sys.stderr)
+                return 2
+            made.append(str(c.path) if c else None)
+        if args.json:
+            print(json.dumps(made, indent=2))
+        return 0
     written = [str(dem_dataset.export_run(d, dest, log=log)) for d in args.run_dirs]
     if args.json:
         print(json.dumps(written, indent=2))

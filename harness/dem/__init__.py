@@ -9,6 +9,7 @@ Units d = ρ_p = g = 1. Layout (one job per module; engines in their own folders
 - `steady` — the steady-state test and the one estimator of the error of a time mean.
 - `regions` — the one definition of the flow height h and of the base/core/top regions.
 - `profiles` — quick slab profiles for the stopping rule; `agreement` — engine agreement tables.
+- `chunks` — partial averages: an averaging window kept across stops whose snapshots are lost.
 - `cost` — predicted cost of a run from committed measured rates; `executor` — parallel sweeps.
 
 Public API:

@@ -37,7 +37,7 @@ import numpy as np
 from continuum.fileio import atomic_write_json, atomic_write_text, git_revision, json_clean
 
 from . import fidelity as fid_mod
-from . import order, profiles, steady
+from . import chunks, order, profiles, steady
 from .contact import ContactParameters
 from .engine import Engine
 
@@ -84,6 +84,11 @@ class RunResult:
 
 
 _clean = json_clean
+
+
+#: The run's effective scene (`Scenario.to_dict`), written when it starts: what a partial
+#: average of a run still going (`harness.dem.chunks`) is coarse-grained with.
+SCENE_FILE = "scene.json"
 
 
 def result_dir(scenario_id: str, fidelity: str, root: str | os.PathLike, engine: str) -> Path:
@@ -295,21 +300,25 @@ class _Run:
         return st
 
     def restart_average_if_snapshots_lost(self, st: dict) -> None:
-        """A run resumed in its averaging phase without all its snapshots (a resume bundle keeps
-        checkpoints, never snapshots) starts its averaging window again here: averages and the
-        time averaged then describe the same snapshots. Recorded in the state and the message."""
-        if st["phase"] != "average" or not st.get("snapshot_index"):
+        """A run resumed in its averaging phase whose window ``[avg_i0, snapshot_index)`` is
+        neither on disk as snapshots nor kept as partial averages (`harness.dem.chunks`; a resume
+        bundle keeps checkpoints and chunks, never snapshots) starts its averaging window again
+        here: averages and the time averaged then describe the same snapshots. Recorded in the
+        state and the message."""
+        i0, i1 = chunks.window_start(st, self.dir), st.get("snapshot_index", 0)
+        if st["phase"] != "average" or i1 <= i0:
             return
-        have = sorted(self.snapdir.glob("snap_*.npz")) if self.snapdir.exists() else []
-        if len(have) >= st["snapshot_index"]:
+        have = chunks.covered(self.dir, i0, i1)
+        if have >= i1 - i0:
             return
-        for f in have:
+        for f in chunks.snapshot_files(self.dir).values():
             f.unlink()
-        st.setdefault("avg_restarts", []).append({"t": st["t"], "snapshots_lost": st["snapshot_index"] - len(have),
+        chunks.drop(self.dir, lambda c: False)
+        st.setdefault("avg_restarts", []).append({"t": st["t"], "snapshots_lost": i1 - i0 - have,
                                                   "t_avg0_was": st["t_avg0"]})
-        self.notes.append(f"averaging restarted at t = {st['t']:.1f} on resume: {st['snapshot_index'] - len(have)} "
-                          f"of {st['snapshot_index']} snapshots of the earlier window were not kept")
-        st["t_avg0"] = st["t"]
+        self.notes.append(f"averaging restarted at t = {st['t']:.1f} on resume: {i1 - i0 - have} "
+                          f"of {i1 - i0} snapshots of the earlier window were not kept")
+        st["t_avg0"], st["avg_i0"] = st["t"], i1
 
     def rollback(self, st: dict) -> None:
         """Delete outputs newer than the state (snapshots beyond its index, later segments)."""
@@ -326,6 +335,7 @@ class _Run:
                     idx = 10**9
                 if idx >= st["snapshot_index"] or not f.name.endswith(".npz"):
                     f.unlink()
+        chunks.drop(self.dir, lambda c: c.i1 <= st["snapshot_index"])
         if self.ckdir.exists():
             used = {st.get("checkpoint"), st.get("import_state")} | {h.get("checkpoint") for h in st.get("history", [])}
             for f in self.ckdir.iterdir():
@@ -467,6 +477,7 @@ class _Run:
                 return self.finish(st, "invalid_input", err)
         for d in (self.ckdir, self.segdir, self.snapdir):
             d.mkdir(parents=True, exist_ok=True)
+        _write_json(self.dir / SCENE_FILE, self.eff.to_dict())
         script = self.dir / self.engine.script_name
         self.script_sha = self.engine.write_script(script, self.eff, self.fid.name, self.contact)
         self.save_state(st)
@@ -496,6 +507,7 @@ class _Run:
                                    f"(log: {self.log})", failure="crash")
             prev = {k: st[k] for k in ("segment", "checkpoint", "checkpoint_sha256", "t", "iter", "phase",
                                        "snapshot_index", "t_tilt", "t_steady", "t_avg0", "verdict")}
+            prev["avg_i0"] = chunks.window_start(st, self.dir)
             prev["order"] = list(st.get("order", []))  # a fall-back must not keep later checks
             prev["segments"] = list(st["segments"])
             st["history"] = (st["history"] + [prev])[-2:] if st["checkpoint"] else st["history"]
@@ -527,14 +539,16 @@ class _Run:
                                           fid.steady_window, fid.steady_tol)
                 st["verdict"] = dict(v.to_dict(), t=st["t"])
                 if v.steady:
-                    st.update(phase="average", t_steady=tf, t_avg0=st["t"])
+                    st.update(phase="average", t_steady=tf, t_avg0=st["t"], avg_i0=st["snapshot_index"])
                 elif tf >= fid.flow_t_max - self.t_eps:
-                    st.update(phase="average", t_steady=None, t_avg0=st["t"])
+                    st.update(phase="average", t_steady=None, t_avg0=st["t"], avg_i0=st["snapshot_index"])
         elif st["phase"] == "average":
             ta = st["t"] - st["t_avg0"]
             steady_ok = bool(st["verdict"] and st["verdict"].get("steady"))
-            stats = self.core_stats()
+            stats = self.core_stats(st)
             st["core"] = stats
+            if st.get("base_gap") is None:
+                st["base_gap"] = self.base_gap(st)
             if ta >= fid.avg_t_min - self.t_eps:
                 conv = stats.get("max_core_relse", math.inf) <= fid.avg_tol
                 if not steady_ok:
@@ -576,17 +590,26 @@ class _Run:
                   f"(d/g)^1/2; stopped, not averaged (a disordered-flow theory does not describe this state)")
         return True
 
-    def core_stats(self) -> dict:
-        snaps = sorted(self.snapdir.glob("snap_*.npz"))
-        if len(snaps) < 4:
-            return {"n_snapshots": len(snaps), "max_core_relse": math.inf}
-        a = profiles.averaged(snaps)
+    def window(self, st: dict) -> tuple[list, list[Path]]:
+        """(chunks, snapshot files) of the averaging window (`harness.dem.chunks.sources`); the
+        files on disk when they do not cover it (a run that is not averaging)."""
+        i0, i1 = chunks.window_start(st, self.dir), st.get("snapshot_index", 0)
+        src = chunks.sources(self.dir, i0, i1) if i1 > i0 else None
+        return src if src is not None else ([], list(chunks.snapshot_files(self.dir, i0).values()))
+
+    def core_stats(self, st: dict) -> dict:
+        parts, snaps = self.window(st)
+        n = sum(c.n for c in parts) + len(snaps)
+        if n < 4:
+            return {"n_snapshots": n, "max_core_relse": math.inf}
+        stats = [c.slab() for c in parts] + ([profiles.slab_stats(snaps)] if snaps else [])
+        a = profiles.summarize(profiles.combine(stats))
         return {k: a[k] for k in ("n_snapshots", "h", "nu_core", "u_core", "T_core", "u_b", "nu_core_relse",
                                   "u_core_relse", "T_core_relse", "max_core_relse")}
 
-    def base_gap(self) -> float | None:
+    def base_gap(self, st: dict) -> float | None:
         """Measured mean edge gap of the generated glued layer (first snapshot), for the report."""
-        snaps = sorted(self.snapdir.glob("snap_*.npz")) if self.snapdir.exists() else []
+        snaps = self.window(st)[1]
         if not snaps or self.eff.n_base < 3:
             return None
         try:
@@ -605,7 +628,8 @@ class _Run:
         return d
 
     def finish(self, st: dict, status: str, message: str, failure: str | None = None) -> RunResult:
-        n_snap = len(list(self.snapdir.glob("snap_*.npz"))) if self.snapdir.exists() else 0
+        parts, snaps = self.window(st)
+        n_snap = sum(c.n for c in parts) + len(snaps)
         if self.notes:
             message = message + " [" + "; ".join(self.notes) + "]"
         t_avg = (st["t"] - st["t_avg0"]) if st.get("t_avg0") is not None else None
@@ -641,7 +665,8 @@ class _Run:
             "host": platform.node(), "python": sys.version.split()[0],
             "written": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
         }
-        prov["base_mean_edge_gap_delaunay"] = self.base_gap()
+        prov["base_mean_edge_gap_delaunay"] = st.get("base_gap") if st.get("base_gap") is not None \
+            else self.base_gap(st)
         prov["base_edge_gap_scenario"] = self.eff.edge_gap
         _write_json(self.dir / "provenance.json", prov)
         _write_json(self.dir / "status.json", res.to_dict())

@@ -53,22 +53,55 @@ def slab_profiles(snap: Snapshot, dz: float = 1.0, zmax: float = 40.0) -> dict[s
     return {"z": zc, "nu": nu, "u": u, "T": T, "h": h}
 
 
-def averaged(paths: list[Path], dz: float = 1.0) -> dict:
-    """Time-averaged slab profiles with standard errors (`steady.mean_standard_error`, which
-    accounts for the correlation between snapshots), core values and u_b."""
+def slab_stats(paths: list[Path], dz: float = 1.0) -> dict:
+    """Time means and standard errors (`steady.mean_standard_error`, which accounts for the
+    correlation between snapshots) of the slab ν, u, T over the snapshot files ``paths``, as
+    plain lists (JSON-able: a chunk keeps them, `harness.dem.chunks`). Slabs with no flowing
+    sphere in a snapshot are NaN there and left out of that slab's mean."""
     from .steady import mean_standard_error
 
     profs = [slab_profiles(load_snapshot(p), dz) for p in paths]
-    out: dict = {"z": profs[0]["z"], "n_snapshots": len(profs)}
-    out["h_com"] = float(np.mean([p["h"] for p in profs]))
-    worst = 0.0
-    core = None
+    out: dict = {"z": profs[0]["z"].tolist(), "n": len(profs),
+                 "h_com": float(np.mean([p["h"] for p in profs]))}
     for k in ("nu", "u", "T"):
         x = np.array([p[k] for p in profs])
         with warnings.catch_warnings():  # slabs above the flow hold no flowing sphere: NaN there
             warnings.simplefilter("ignore", RuntimeWarning)
-            mean = np.nanmean(x, axis=0)
-        se = mean_standard_error(np.nan_to_num(x))
+            out[k] = np.nanmean(x, axis=0).tolist()
+        out[f"{k}_se"] = np.asarray(mean_standard_error(np.nan_to_num(x)), float).tolist()
+    return out
+
+
+def combine(parts: list[dict]) -> dict:
+    """`slab_stats` of consecutive, independent parts of one window as one: means weighted by
+    their snapshot counts (a NaN part is left out of a slab's mean), standard errors
+    sqrt(sum (n_i se_i)^2) / N (independent partial means; `harness.dem.chunks`)."""
+    if len(parts) == 1:
+        return parts[0]
+    z = parts[0]["z"]
+    for p in parts[1:]:
+        if not np.allclose(p["z"], z):
+            raise ValueError("slab statistics on different z grids cannot be combined")
+    n = np.array([p["n"] for p in parts], float)
+    out: dict = {"z": z, "n": int(n.sum()), "h_com": float(np.dot(n, [p["h_com"] for p in parts]) / n.sum())}
+    for k in ("nu", "u", "T"):
+        m = np.array([p[k] for p in parts], float)
+        se = np.array([p[f"{k}_se"] for p in parts], float)
+        w = np.where(np.isfinite(m), n[:, None], 0.0)
+        with np.errstate(invalid="ignore", divide="ignore"):
+            out[k] = (np.nansum(w * m, 0) / w.sum(0)).tolist()
+        out[f"{k}_se"] = (np.sqrt(((n[:, None] * se) ** 2).sum(0)) / n.sum()).tolist()
+    return out
+
+
+def summarize(stats: dict) -> dict:
+    """Profiles, core values (the core of `regions.core_mask` under h from the time-averaged ν),
+    their relative standard errors and u_b, from `slab_stats` (or `combine`)."""
+    out: dict = {"z": np.asarray(stats["z"], float), "n_snapshots": int(stats["n"]), "h_com": stats["h_com"]}
+    worst = 0.0
+    core = None
+    for k in ("nu", "u", "T"):
+        mean, se = np.asarray(stats[k], float), np.asarray(stats[f"{k}_se"], float)
         out[k] = mean
         out[f"{k}_se"] = se
         if core is None:  # from the time-averaged nu, the first field
@@ -87,6 +120,12 @@ def averaged(paths: list[Path], dz: float = 1.0) -> dict:
     out["u_b"] = float(out["u"][ib])
     out["max_core_relse"] = worst
     return out
+
+
+def averaged(paths: list[Path], dz: float = 1.0) -> dict:
+    """Time-averaged slab profiles with standard errors, core values and u_b (`summarize` of
+    `slab_stats`)."""
+    return summarize(slab_stats(paths, dz))
 
 
 def base_edge_gap(snap: Snapshot) -> float:

@@ -1,0 +1,172 @@
+"""Partial averages of an averaging window (`harness.dem.chunks`): an average kept across work
+sessions as chunks equals the average of the snapshots it replaced, its error stays an honest
+error of the mean, and the lifecycle continues a window from chunks instead of restarting it.
+
+Synthetic particle data (a sheared column of spheres without contacts): the claims here are about
+the bookkeeping and the statistics, not about an engine."""
+
+from __future__ import annotations
+
+import json
+import math
+import shutil
+from types import SimpleNamespace
+
+import numpy as np
+import pytest
+
+from harness.dem import chunks, profiles
+from harness.snapshot import write_snapshot
+from tests.test_steady import ar1, var_mean_ar1
+
+BOX = (6.0, 6.0, 20.0)
+N_BASE, N_FLOW = 36, 300
+
+
+def _column(t: float, rng, amp: float) -> dict:
+    """Glued base (6 x 6 at z = 0.5) and 300 flowing spheres in z 1..12 (nu ~ 0.4) with u = z plus
+    noise; ``amp`` (one AR(1) value per snapshot) moves the whole column's mean velocity."""
+    g = (np.arange(6) + 0.5)
+    base = np.array([[x, y, 0.5] for x in g for y in g])
+    flow = np.column_stack([rng.uniform(0, 6, N_FLOW), rng.uniform(0, 6, N_FLOW), rng.uniform(1.0, 12.0, N_FLOW)])
+    pos = np.vstack([base, flow])
+    vel = np.zeros_like(pos)
+    vel[N_BASE:, 0] = flow[:, 2] + amp + rng.normal(0, 0.3, N_FLOW)
+    vel[N_BASE:, 1:] = rng.normal(0, 0.3, (N_FLOW, 2))
+    n = len(pos)
+    return dict(time=t, box=np.array(BOX), periodic=np.array([True, True, False]), pos=pos, vel=vel,
+                omega=np.zeros((n, 3)), radius=np.full(n, 0.5), mass=np.full(n, math.pi / 6),
+                fixed=np.arange(n) < N_BASE)
+
+
+def _run_dir(tmp_path, n: int, seed: int = 0, phi: float = 0.6):
+    run = tmp_path / "run"
+    (run / "snapshots").mkdir(parents=True)
+    rng = np.random.default_rng(seed)
+    amps = ar1(n, phi, 0.5, rng)
+    for i in range(n):
+        write_snapshot(run / "snapshots" / f"snap_{i:06d}.npz", **_column(100.0 + 2.0 * i, rng, amps[i]))
+    (run / "scene.json").write_text(json.dumps({"sidewalls": False, "lz": 20.0, "n_base": N_BASE}))
+    (run / "state.json").write_text(json.dumps({"phase": "average", "avg_i0": 0, "snapshot_index": n}))
+    return run
+
+
+def test_combined_slab_errors_are_errors_of_the_mean_of_an_ar1_series():
+    """Two halves of a stationary AR(1) series (known variance of the mean), combined as
+    independent partial means: the combined mean is the whole series' mean, and its standard
+    error matches the exact one (the halves' correlation across their boundary is one of ~4000
+    lags). The spread over 60 seeds of SE/exact: the blocking estimator's own ~10 % scatter."""
+    from harness.dem.steady import mean_standard_error
+
+    n, phi = 4096, 0.8
+    exact = math.sqrt(var_mean_ar1(n, phi, 1.0))
+    ratios = []
+    for seed in range(60):
+        x = ar1(n, phi, 1.0, np.random.default_rng(seed))[:, None] + np.zeros((1, 3))
+        parts = []
+        for h in (x[: n // 2], x[n // 2:]):
+            st = {"z": [0.5, 1.5, 2.5], "n": len(h), "h_com": 0.0}
+            for k in ("nu", "u", "T"):
+                st[k] = h.mean(0).tolist()
+                st[f"{k}_se"] = np.asarray(mean_standard_error(h), float).tolist()
+            parts.append(st)
+        c = profiles.combine(parts)
+        assert c["n"] == n
+        assert np.allclose(c["u"], x.mean(0), rtol=0, atol=1e-12)
+        ratios.append(c["u_se"][0] / exact)
+    # blocking is biased low by a few % at n/2 = 2048 samples of tau ~ 9; +-15 % on the mean ratio
+    assert 0.85 < np.mean(ratios) < 1.15
+
+
+def test_an_average_kept_as_chunks_equals_the_average_of_its_snapshots(tmp_path):
+    """The export's profiles of a window whose first 24 of 40 snapshots survive only as a chunk
+    equal those of all 40 snapshots: means to the 8 digits a chunk's CSV keeps, standard errors
+    to the blocking estimator's scatter (independent partial means vs one blocked series)."""
+    from validation import dem_dataset
+
+    run = _run_dir(tmp_path, 40)
+    whole = dem_dataset.coarse_grain_run(run, False, 20.0)
+    c = dem_dataset.reduce_to_chunk(run, upto=24, log=lambda m: None)
+    assert (c.i0, c.i1) == (0, 24) and (c.path / chunks.SLAB).exists()
+    for i in range(24):  # a new session: the bundle kept the chunk, not the snapshots
+        (run / "snapshots" / f"snap_{i:06d}.npz").unlink()
+    parts = dem_dataset.coarse_grain_run(run, False, 20.0)
+    for k in dem_dataset.WIDTHS:
+        a, b = whole[k], parts[k]
+        assert np.array_equal(a["z"].to_numpy(), b["z"].to_numpy()) or np.allclose(a["z"], b["z"], rtol=1e-8)
+        flow = a["nu"].to_numpy() > 0.05  # where there is material (ratio fields defined)
+        for f in ("nu", "vx", "T"):
+            np.testing.assert_allclose(b[f].to_numpy()[flow], a[f].to_numpy()[flow], rtol=1e-6, atol=1e-9)
+        r = b["vx_se"].to_numpy()[flow] / a["vx_se"].to_numpy()[flow]
+        assert 0.5 < np.median(r) < 2.0, (k, np.median(r))
+        assert b.attrs["n_snapshots"] == 40 and "combined from 2" in b.attrs["stderr"]
+    # the stopping rule sees the same window: core values as from all 40 snapshots
+    from harness.dem.lifecycle import _Run
+
+    ref = _run_dir(tmp_path / "ref", 40)  # the same seed: the same 40 snapshots
+    r = SimpleNamespace(dir=run)
+    r.window = lambda s: _Run.window(r, s)
+    got = _Run.core_stats(r, json.loads((run / "state.json").read_text()))
+    want = profiles.averaged([ref / "snapshots" / f"snap_{i:06d}.npz" for i in range(40)])
+    assert got["n_snapshots"] == 40
+    assert got["u_core"] == pytest.approx(want["u_core"], rel=1e-12)
+    assert 0.5 < got["u_core_relse"] / want["u_core_relse"] < 2.0
+
+
+def test_a_chunk_needs_every_snapshot_of_its_range(tmp_path):
+    from validation import dem_dataset
+
+    run = _run_dir(tmp_path, 10)
+    (run / "snapshots" / "snap_000003.npz").unlink()
+    with pytest.raises(ValueError, match=r"snapshots \[3\]"):
+        dem_dataset.reduce_to_chunk(run, log=lambda m: None)
+    assert dem_dataset.reduce_to_chunk(_run_dir(tmp_path / "b", 3), log=lambda m: None) is None  # < 4 snapshots
+
+
+def _fake_run(run):
+    return SimpleNamespace(dir=run, snapdir=run / "snapshots", notes=[])
+
+
+def test_a_resumed_window_continues_from_its_chunks_and_restarts_only_when_they_do_not_cover_it(tmp_path):
+    from harness.dem.lifecycle import _Run
+    from validation import dem_dataset
+
+    run = _run_dir(tmp_path, 12)
+    dem_dataset.reduce_to_chunk(run, upto=8, log=lambda m: None)
+    for i in range(8):
+        (run / "snapshots" / f"snap_{i:06d}.npz").unlink()
+    st = {"phase": "average", "avg_i0": 0, "snapshot_index": 12, "t": 124.0, "t_avg0": 100.0}
+    r = _fake_run(run)
+    _Run.restart_average_if_snapshots_lost(r, st)
+    assert st["t_avg0"] == 100.0 and r.notes == [] and "avg_restarts" not in st
+    # a rolled-back state (fall-back checkpoint) before the chunk's end makes the chunk stale
+    _Run.rollback(SimpleNamespace(dir=run, segdir=run / "segments", snapdir=run / "snapshots",
+                                  ckdir=run / "checkpoints", write_energy=lambda s: None),
+                  {"snapshot_index": 6, "segments": []})
+    assert chunks.list_chunks(run) == []
+    st2 = dict(st, snapshot_index=6)
+    _Run.restart_average_if_snapshots_lost(r, st2)
+    # snapshots 0..5 were only in the dropped chunk: the window restarts at the resume
+    assert st2["t_avg0"] == 124.0 and st2["avg_i0"] == 6 and st2["avg_restarts"][0]["snapshots_lost"] == 6
+    assert chunks.snapshot_files(run) == {}
+    # after a restart, a later resume with the new window's snapshots all kept does not restart again
+    (run / "snapshots").mkdir(exist_ok=True)
+    for i in range(6, 9):
+        (run / "snapshots" / f"snap_{i:06d}.npz").write_bytes(b"x")
+    st2.update(snapshot_index=9, t=130.0)
+    _Run.restart_average_if_snapshots_lost(r, st2)
+    assert st2["t_avg0"] == 124.0 and len(st2["avg_restarts"]) == 1
+
+
+def test_the_window_of_a_state_written_before_avg_i0_was_recorded(tmp_path):
+    """Older states name no window start: 0 without an averaging restart, else the first
+    snapshot the restart left (or nothing covers the window: it restarts again)."""
+    run = _run_dir(tmp_path, 6)
+    assert chunks.window_start({"snapshot_index": 6}, run) == 0
+    for i in range(2):
+        (run / "snapshots" / f"snap_{i:06d}.npz").unlink()
+    old = {"snapshot_index": 6, "avg_restarts": [{"t": 1.0}]}
+    assert chunks.window_start(old, run) == 2
+    assert chunks.window_start(dict(old, avg_i0=1), run) == 1
+    shutil.rmtree(run / "snapshots")
+    assert chunks.window_start(old, run) == 0

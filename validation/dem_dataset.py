@@ -200,10 +200,12 @@ def window(run_dir: str | Path) -> tuple[list, list[Path]]:
 
 def _scene_of(run_dir: Path) -> dict:
     """sidewalls, lz, n_base of a run's effective scene: its ``scene.json`` (written when the run
-    starts) or the ``effective_scenario`` of an earlier provenance.json."""
+    starts), the ``effective_scenario`` of an earlier provenance.json, or the scene of the LAMMPS
+    input sidecar (runs started before scene.json was written)."""
+    from harness.dem.lammps.engine import SCENE_SIDECAR
     from harness.dem.lifecycle import SCENE_FILE
 
-    for name, key in ((SCENE_FILE, None), ("provenance.json", "effective_scenario")):
+    for name, key in ((SCENE_FILE, None), ("provenance.json", "effective_scenario"), (SCENE_SIDECAR, "scenario")):
         try:
             d = json.loads((run_dir / name).read_text())
         except (OSError, ValueError):

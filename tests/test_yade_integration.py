@@ -186,6 +186,7 @@ def test_an_averaging_window_continues_across_a_stop_from_its_partial_average(tm
     assert res.failure is None, res.message
     prov = json.loads(Path(res.result_dir, "provenance.json").read_text())
     assert prov["avg_restarts"] == [] and prov["resumes"] >= 1
+    assert prov["averaging_parts"] == {"chunks": [[0, st["snapshot_index"]]], "snapshots": 6 - st["snapshot_index"]}
     # 3 (d/g)^1/2 of averaging at one snapshot per 0.5: six snapshots, the chunk's and the resumed run's
     assert res.n_snapshots == 6 and res.core["n_snapshots"] == 6
     assert [(c.i0, c.i1) for c in chunks.list_chunks(run_dir)] == [(0, st["snapshot_index"])]

@@ -665,6 +665,7 @@ class _Run:
             "host": platform.node(), "python": sys.version.split()[0],
             "written": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
         }
+        prov["averaging_parts"] = {"chunks": [[c.i0, c.i1] for c in parts], "snapshots": len(snaps)}
         prov["base_mean_edge_gap_delaunay"] = st.get("base_gap") if st.get("base_gap") is not None \
             else self.base_gap(st)
         prov["base_edge_gap_scenario"] = self.eff.edge_gap

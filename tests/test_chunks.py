@@ -170,3 +170,22 @@ def test_the_window_of_a_state_written_before_avg_i0_was_recorded(tmp_path):
     assert chunks.window_start(dict(old, avg_i0=1), run) == 1
     shutil.rmtree(run / "snapshots")
     assert chunks.window_start(old, run) == 0
+
+
+def test_the_report_lists_bundled_runs_with_what_their_window_kept(tmp_path):
+    """A run in the resume bundle shows as in progress with its averaged time and how much of
+    its averaging window is kept as partial averages (what survives the next resume)."""
+    from validation import dem_dataset
+
+    run = _run_dir(tmp_path / "src", 8)
+    dem_dataset.reduce_to_chunk(run, upto=6, log=lambda m: None)
+    dest = tmp_path / "results" / dem_dataset.RESUME_DIR / "yade" / "en0.7-th26" / "paper"
+    dest.mkdir(parents=True)
+    shutil.copytree(run / chunks.CHUNK_DIR, dest / chunks.CHUNK_DIR)
+    st = {"phase": "average", "t": 130.0, "t_tilt": 20.0, "t_avg0": 114.0, "avg_i0": 0, "snapshot_index": 8,
+          "steps": 10, "wall_s": 2.0, "core": {"max_core_relse": 0.03}}
+    (dest / "state.json").write_text(json.dumps(st))
+    (row,) = dem_dataset.in_progress(tmp_path / "results")
+    assert (row["engine"], row["scenario"], row["level"], row["phase"]) == ("yade", "en0.7-th26", "paper", "average")
+    assert row["t_averaged"] == 16.0 and row["t_flow"] == 110.0
+    assert row["window_snapshots"] == 8 and row["kept_as_chunks"] == 6 and row["max_core_relse"] == 0.03

@@ -500,7 +500,39 @@ def catalog(results_root: str | Path = RESULTS_DIR) -> dict[str, Any]:
             series = _layering_series(e)
             if series is not None:
                 lay[f"{sid} {fid} {eng}" + ("" if name == "main" else f" ({name})")] = series
-    return {"rows": rows, "layering": lay}
+    return {"rows": rows, "layering": lay, "in_progress": in_progress(results_root)}
+
+
+#: Where `scripts/dem_resume_bundle` keeps runs still going when a session stops.
+RESUME_DIR = "dem_resume"
+
+
+def in_progress(results_root: str | Path = RESULTS_DIR) -> list[dict[str, Any]]:
+    """Runs kept in the resume bundle (not finished yet), one row each, from their saved state:
+    phase, time, time since tilt and averaged so far, the averaging window's snapshots and how
+    many of them are kept as partial averages, cost so far, and the core's worst relative s.e."""
+    from harness.dem import chunks
+
+    rows = []
+    for st_path in sorted((Path(results_root) / RESUME_DIR).glob("*/*/*/state.json")):
+        run = st_path.parent
+        try:
+            st = json.loads(st_path.read_text())
+        except (OSError, ValueError):
+            continue
+        eng, sid, fid = run.relative_to(Path(results_root) / RESUME_DIR).parts
+        t = float(st.get("t") or 0.0)
+        avg = st.get("phase") == "average" and st.get("t_avg0") is not None
+        i0 = chunks.window_start(st, run)
+        rows.append({"level": fid, "engine": eng, "scenario": sid, "phase": st.get("phase"), "t": t,
+                     "t_flow": t - st["t_tilt"] if st.get("t_tilt") is not None else None,
+                     "t_averaged": t - st["t_avg0"] if avg else None,
+                     "window_snapshots": st.get("snapshot_index", 0) - i0 if avg else None,
+                     "kept_as_chunks": sum(c.n for c in chunks.contiguous(run, i0, st.get("snapshot_index", 0)))
+                     if avg else None,
+                     "averaging_restarts": len(st.get("avg_restarts", [])), "steps": st.get("steps"),
+                     "wall_s": st.get("wall_s"), "max_core_relse": (st.get("core") or {}).get("max_core_relse")})
+    return rows
 
 
 def _layering_series(e: Entry) -> dict[str, Any] | None:

@@ -490,3 +490,21 @@ def test_claim_5_names_the_sidewall_runs_that_gave_no_profile():
     fit = {"scenario": "en0.5-th26-walls10x22", "mu_w": 0.16, "mu_w_se": 0.01}
     assert claims.claim_wall_friction({"fidelity": "paper", "sidewall_runs": runs, "wall_fits": [fit]})["verdict"] == \
         "reproduced"
+
+
+def test_sidewall_variants_are_named_in_claims_5_and_6b_but_never_counted():
+    """A variant's μ_w or oscillation outcome is evidence shown beside the claim; the verdict is
+    the main set's alone (a variant answers a side question, it does not stand in for a scene)."""
+    main = [{"scenario": "en0.7-th24-walls10x22", "level": "standard", "engine": "lammps", "status": "ordered"}]
+    var = {"scenario": "en0.5-th24-walls10x66-base495", "en": 0.5, "theta": 24.0, "level": "standard",
+           "engine": "lammps", "status": "ok", "mu_w": 0.151, "mu_w_se": 0.004,
+           "oscillation": {"ke_cv": 0.02, "ke_max_over_min": 1.06}}
+    row = claims.claim_wall_friction({"fidelity": "paper", "sidewall_runs": main, "wall_fits": [],
+                                      "variant_sidewall_runs": [var]})
+    assert row["verdict"] == "not tested"
+    assert "scene variants (not counted): en0.5-th24-walls10x66-base495 (standard, lammps, ok): μ_w = 0.151 ± 0.004" \
+        in row["evidence"]
+    main6 = [dict(main[0], en=0.7, theta=24.0)]
+    row = claims.claim_sidewall_oscillation({"sidewall_runs": main6, "variant_sidewall_runs": [var]})
+    assert row["verdict"] == "not tested"  # the main set has no e_n 0.5 run at 24 deg; the variant does not count
+    assert "en0.5-th24-walls10x66-base495 (standard, lammps): ok → steady" in row["evidence"]

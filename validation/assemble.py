@@ -61,8 +61,14 @@ def _variant_section(results: dict[str, Any], fig_dir: Path, out_dir: Path) -> t
     report.write_table(out_dir, "variant_sidewalls", walls)
     walls_html = ("<h3>Sidewall scene variants (best committed level)</h3><p>status, μ_w from the core s/p "
                   "(eq. 51) where the run has profiles, and the spread of 10 (d/g)<sup>½</sup> block means of KE "
-                  "and h (claims 5, 6b; the claims themselves use the paper scenes only).</p>"
-                  + report.table_html(walls, list(walls[0].keys()), "status")) if walls else ""
+                  "and h (named in the evidence of claims 5 and 6b, not counted: the claims use the paper scenes "
+                  "only).</p>" + report.table_html(walls, list(walls[0].keys()), "status")) if walls else ""
+    vfits = [r for r in results.get("variant_sidewall_runs") or [] if "s_over_p" in r]
+    if vfits:
+        png = fig_dir / "stress_ratio_wall_variants.png"
+        _stress_ratio_figure(png, vfits)
+        walls_html += report.figure_html(png, "Sidewall scene variants: spanwise-averaged core s/p with the fitted "
+                                         "eq. 51 (each run's own l_y).", out_dir)
     if not variants:
         report.write_table(out_dir, "variant_dem", [])
         report.write_table(out_dir, "variant_errors", [])
@@ -96,6 +102,12 @@ def _variant_section(results: dict[str, Any], fig_dir: Path, out_dir: Path) -> t
                    + report.table_html(dem_rows, ["variant", "scene", "engine", *VARIANT_DEM_FIELDS], "status")
                    + report.table_html(err_rows, list(err_rows[0].keys()) if err_rows else ["variant"])
                    + "".join(figs) + walls_html)
+
+
+def _stress_ratio_figure(png: Path, fits: list[dict[str, Any]]) -> None:
+    """Paper Fig. 9: the core s/p of each fitted sidewall run with its eq. 51 line."""
+    figures.plot_stress_ratio(png, [dict(label=f["scenario"], z=f["z"], s_over_p=f["s_over_p"], theta_deg=f["theta"],
+                                         h=f["h"], l_y=f["l_y"], mu_w=f["mu_w"]) for f in fits])
 
 
 def _variant_wall_rows(results: dict[str, Any]) -> list[dict[str, Any]]:
@@ -243,8 +255,7 @@ def build(results: dict[str, Any], out_dir: Path) -> Path:
     fits = results.get("wall_fits", [])
     if fits:
         png = fig_dir / "stress_ratio_walls.png"
-        figures.plot_stress_ratio(png, [dict(label=f["scenario"], z=f["z"], s_over_p=f["s_over_p"], theta_deg=f["theta"],
-                                             h=f["h"], l_y=f["l_y"], mu_w=f["mu_w"]) for f in fits])
+        _stress_ratio_figure(png, fits)
         wrows = [{**{k: f.get(k) for k in ("scenario", "en", "theta", "mu_w", "mu_w_se", "level", "engine", "status")},
                   **{f"KE {k}": (f.get("oscillation") or {}).get(v) for k, v in
                      (("block CV", "ke_cv"), ("max/min", "ke_max_over_min"))},

@@ -183,15 +183,20 @@ def claim_wall_friction(results: Results) -> dict[str, str]:
     if _pipeline_level(results):
         return _pipeline_row("5", claim, results)
     fits = results.get("wall_fits", [])
+    # named side questions (another channel width or base): shown, never counted
+    var = "; ".join(f"{r['scenario']} ({r.get('level')}, {r.get('engine')}, {r.get('status')})"
+                    + (f": μ_w = {r['mu_w']:.3f} ± {r['mu_w_se']:.3f}" if "mu_w" in r else "")
+                    for r in results.get("variant_sidewall_runs") or [])
+    var = f"; scene variants (not counted): {var}" if var else ""
     if not fits:
         runs = results.get("sidewall_runs") or []
         if runs:  # runs without profiles: every one stopped before averaging (e.g. crystallized)
             ev = "; ".join(f"{r['scenario']} ({r.get('level')}, {r.get('engine')}): {r.get('status')}" for r in runs)
-            return _row("5", claim, ev, "not tested", "no sidewall run has profiles to fit μ_w on ('ordered' = the "
-                        "flow crystallized into sliding layers and was not averaged)")
-        return _row("5", claim, "no sidewall DEM run", "not tested", "no DEM profile with sidewalls")
+            return _row("5", claim, ev + var, "not tested", "no sidewall run has profiles to fit μ_w on ('ordered' = "
+                        "the flow crystallized into sliding layers and was not averaged)")
+        return _row("5", claim, "no sidewall DEM run" + var, "not tested", "no DEM profile with sidewalls")
     ev = "; ".join(f"{f['scenario']}" + (f" ({f['level']}, {f['engine']})" if f.get("level") else "")
-                   + f": μ_w = {f['mu_w']:.3f} ± {f['mu_w_se']:.3f}" for f in fits)
+                   + f": μ_w = {f['mu_w']:.3f} ± {f['mu_w_se']:.3f}" for f in fits) + var
     mus = np.array([f["mu_w"] for f in fits], float)
     ses = np.array([f["mu_w_se"] for f in fits], float)
     ok = bool(np.all(np.abs(mus - 0.15) <= np.maximum(2 * ses, 0.03)))
@@ -247,9 +252,15 @@ def claim_sidewall_oscillation(results: Results) -> dict[str, str]:
             return "oscillating"
         return "steady" if o else "unmeasured"
 
+    def said(r, result):
+        return (f"({r.get('level')}, {r.get('engine')}): {r.get('status')} → {result}"
+                + (f", KE block CV {r['oscillation']['ke_cv']:.3f}" if r.get("oscillation") else ""))
+
     got = {r["en"]: outcome(r) for r in runs}
-    ev = "; ".join(f"e_n {r['en']:g} ({r.get('level')}, {r.get('engine')}): {r.get('status')} → {got[r['en']]}"
-                   + (f", KE block CV {r['oscillation']['ke_cv']:.3f}" if r.get("oscillation") else "") for r in runs)
+    ev = "; ".join(f"e_n {r['en']:g} " + said(r, got[r["en"]]) for r in runs)
+    var = [r for r in results.get("variant_sidewall_runs") or [] if abs(float(r.get("theta", 0)) - 24.0) < 0.5]
+    if var:  # named side questions (another channel width or base): shown, never counted
+        ev += "; scene variants (not counted): " + "; ".join(f"{r['scenario']} " + said(r, outcome(r)) for r in var)
     if not any(en < 0.55 for en in got) or not any(en >= 0.55 for en in got):
         return _row("6b", claim, ev, "not tested", "needs both e_n 0.5 and e_n ≥ 0.6 at 24°")
     ok = all(v == ("oscillating" if en >= 0.55 else "steady") for en, v in got.items())

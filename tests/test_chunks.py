@@ -9,7 +9,9 @@ from __future__ import annotations
 
 import json
 import math
+import os
 import shutil
+from pathlib import Path
 from types import SimpleNamespace
 
 import numpy as np
@@ -189,3 +191,34 @@ def test_the_report_lists_bundled_runs_with_what_their_window_kept(tmp_path):
     assert (row["engine"], row["scenario"], row["level"], row["phase"]) == ("yade", "en0.7-th26", "paper", "average")
     assert row["t_averaged"] == 16.0 and row["t_flow"] == 110.0
     assert row["window_snapshots"] == 8 and row["kept_as_chunks"] == 6 and row["max_core_relse"] == 0.03
+
+
+def test_the_resume_bundle_keeps_an_averaging_run_as_state_checkpoint_and_chunk(tmp_path):
+    """scripts/dem_resume_bundle on a run averaging: the bundle holds its state, the checkpoint
+    the state names and a partial average of the snapshots that state wrote (never the snapshots);
+    restored into an empty root, the averaging window is covered."""
+    import subprocess
+
+    root = tmp_path / "runs"
+    run = _run_dir(root / "yade" / "en0.7-th26", 8)
+    run = run.rename(root / "yade" / "en0.7-th26" / "paper")
+    (run / "checkpoints").mkdir()
+    (run / "checkpoints" / "ckpt_0003.bin.gz").write_bytes(b"ck")
+    st = json.loads((run / "state.json").read_text())
+    st.update(checkpoint="checkpoints/ckpt_0003.bin.gz", history=[], snapshot_index=6)  # 6 of 8 saved
+    (run / "state.json").write_text(json.dumps(st))
+    repo = Path(__file__).resolve().parents[1]
+    dest = tmp_path / "bundle"
+    out = subprocess.run([str(repo / "scripts" / "dem_resume_bundle"), str(root)], cwd=repo, capture_output=True,
+                         text=True, env={**os.environ, "DEST": str(dest)}, timeout=300)
+    assert out.returncode == 0, out.stderr
+    kept = dest / "yade" / "en0.7-th26" / "paper"
+    assert (kept / "checkpoints" / "ckpt_0003.bin.gz").exists() and not (kept / "snapshots").exists()
+    assert [(c.i0, c.i1) for c in chunks.list_chunks(kept)] == [(0, 6)]
+    new = tmp_path / "new"
+    out = subprocess.run([str(repo / "scripts" / "dem_resume_bundle"), "--restore", str(new)], cwd=repo,
+                         capture_output=True, text=True, env={**os.environ, "DEST": str(dest)},
+                         timeout=60)
+    assert out.returncode == 0, out.stderr
+    back = new / "yade" / "en0.7-th26" / "paper"
+    assert chunks.covered(back, 0, json.loads((back / "state.json").read_text())["snapshot_index"]) == 6

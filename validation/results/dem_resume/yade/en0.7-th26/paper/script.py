@@ -62,8 +62,8 @@ def material(mu, label):
 def engines(theta_deg):
     return [
         ForceResetter(),
-        # No body longer than a quarter period (`tiled_box`): the collider then finds every pair
-        # itself (allowBiggerThanPeriod off, so YADE refuses a longer one).
+        # No fixed box longer than a quarter of the cell (`tiled_box`); allowBiggerThanPeriod off:
+        # YADE's own check (an assertion, at 0.99 of the period) then stops a scene with a longer body.
         InsertionSortCollider([Bo1_Sphere_Aabb(), Bo1_Box_Aabb()], allowBiggerThanPeriod=False,
                               avoidSelfInteractionMask=2, sortAxis=2, verletDist=VERLET_DIST, label="collider"),
         InteractionLoop([Ig2_Sphere_Sphere_ScGeom(), Ig2_Box_Sphere_ScGeom()],

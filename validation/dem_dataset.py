@@ -187,15 +187,11 @@ def _state(run_dir: Path) -> dict:
 
 
 def window(run_dir: str | Path) -> tuple[list, list[Path]]:
-    """(chunks, snapshot files) of the run's averaging window (`harness.dem.chunks.sources` of
-    ``[avg_i0, snapshot_index)`` in its state); every snapshot file when the window is not
-    covered or the run has no state (an older run)."""
+    """(chunks, snapshot files) of the run's averaging window (`harness.dem.chunks.window` of its
+    state; every snapshot file for a run without one)."""
     from harness.dem import chunks
 
-    st = _state(Path(run_dir))
-    i0, i1 = chunks.window_start(st, Path(run_dir)), st.get("snapshot_index")
-    src = chunks.sources(Path(run_dir), i0, i1) if i1 is not None and i1 > i0 else None
-    return src if src is not None else ([], snapshots(run_dir))
+    return chunks.window(Path(run_dir), _state(Path(run_dir)))
 
 
 def _scene_of(run_dir: Path) -> dict:
@@ -343,8 +339,8 @@ def export_run(run_dir: str | Path, dest: str | Path = RESULTS_DIR, log: Callabl
         names, profiles = [], {}
         if status.get("status") == "ordered":
             log(f"dem-export {engine}/{sid}/{fid}: crystallized (ordered): records and series only, no profiles")
-        elif any(window(run_dir)):
-            parts, snaps = window(run_dir)
+        elif any(parts_snaps := window(run_dir)):
+            parts, snaps = parts_snaps
             kept = f" and {len(parts)} partial average(s) of {sum(c.n for c in parts)}" if parts else ""
             log(f"dem-export {engine}/{sid}/{fid}: coarse-graining {len(snaps)} snapshots{kept} at w = 1, "
                 "1 (eq. 17), 0.1")

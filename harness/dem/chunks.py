@@ -6,7 +6,7 @@ is stopped every three hours; a resume bundle keeps checkpoints, never snapshot 
 each). Before a stop, the snapshots the saved state has written are reduced to one chunk
 ``<run>/avg_chunks/chunk_<i0>_<i1>/`` (snapshot indices ``i0 <= i < i1``): ``slab.json`` (the
 stopping rule's slab statistics, `harness.dem.profiles.slab_stats`), the coarse-grained
-profiles written by `validation.dem_chunks`, and ``chunk.json`` last (its presence marks the
+profiles written by `validation.dem_dataset.reduce_to_chunk`, and ``chunk.json`` last (its presence marks the
 chunk complete; a chunk is written in a staging folder and moved into place in one rename).
 
 The averaging window is ``[avg_i0, snapshot_index)`` of the run's state. `sources` says what
@@ -14,7 +14,7 @@ stands for it: every snapshot file when all are there (the exact estimate, chunk
 the chunks from ``avg_i0`` on, contiguous, plus the snapshot files after the last chunk; None
 when that does not cover the window (then the lifecycle restarts the window). Chunks are
 combined as independent partial means (`harness.dem.profiles.combine`,
-`harness.cg.averaging.combine_frames`): a chunk spans tens of correlation times, so the
+`harness.cg.combine.combine_frames`): a chunk spans tens of correlation times, so the
 correlation across a chunk boundary is negligible.
 """
 
@@ -121,6 +121,15 @@ def sources(run_dir: Path, i0: int, i1: int) -> tuple[list[Chunk], list[Path]] |
     if any(p is None for p in rest):
         return None
     return used, rest
+
+
+def window(run_dir: Path, st: dict) -> tuple[list[Chunk], list[Path]]:
+    """(chunks, snapshot files) of the run's averaging window ``[window_start, snapshot_index)``
+    (`sources`); every snapshot file from the window's start on when that does not cover it (a
+    run not averaging, or an older run without a state)."""
+    i0, i1 = window_start(st, run_dir), st.get("snapshot_index")
+    src = sources(run_dir, i0, i1) if i1 is not None and i1 > i0 else None
+    return src if src is not None else ([], list(snapshot_files(run_dir, i0).values()))
 
 
 def covered(run_dir: Path, i0: int, i1: int) -> int:

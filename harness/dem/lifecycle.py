@@ -591,11 +591,8 @@ class _Run:
         return True
 
     def window(self, st: dict) -> tuple[list, list[Path]]:
-        """(chunks, snapshot files) of the averaging window (`harness.dem.chunks.sources`); the
-        files on disk when they do not cover it (a run that is not averaging)."""
-        i0, i1 = chunks.window_start(st, self.dir), st.get("snapshot_index", 0)
-        src = chunks.sources(self.dir, i0, i1) if i1 > i0 else None
-        return src if src is not None else ([], list(chunks.snapshot_files(self.dir, i0).values()))
+        """(chunks, snapshot files) of the averaging window (`harness.dem.chunks.window`)."""
+        return chunks.window(self.dir, st)
 
     def core_stats(self, st: dict) -> dict:
         parts, snaps = self.window(st)

@@ -58,7 +58,7 @@ def test_combined_slab_errors_are_errors_of_the_mean_of_an_ar1_series():
     independent partial means: the combined mean is the whole series' mean, and its standard
     error matches the exact one (the halves' correlation across their boundary is one of ~4000
     lags). The spread over 60 seeds of SE/exact: the blocking estimator's own ~10 % scatter."""
-    from harness.dem.steady import mean_standard_error
+    from harness.time_mean import mean_standard_error
 
     n, phi = 4096, 0.8
     exact = math.sqrt(var_mean_ar1(n, phi, 1.0))

@@ -17,7 +17,7 @@ from scipy.special import ndtr
 from harness import cli
 from harness.coarse_grain import (CONTACT_FIELDS, FIELDS, BlockSeries, CGAccumulator, CGSpec, Lattice,
                                   coarse_grain_series, coarse_grain_snapshot, default_z, momentum_balance)
-from harness.dem.steady import mean_standard_error
+from harness.time_mean import mean_standard_error
 from harness.snapshot import validate_arrays, write_snapshot
 
 M1 = math.pi / 6  # mass of a unit-diameter sphere with rho_p = 1

@@ -67,3 +67,18 @@ def test_both_engines_start_segments_in_their_own_session(engine, tmp_path, monk
     with pytest.raises(RuntimeError, match="stop here"):
         eng.run_segment(script, ctl, tmp_path, tmp_path / "run.log", None, None)
     assert seen == {"own_session": True}
+
+
+def test_the_run_log_tells_each_segment_its_thread_count(tmp_path):
+    # Written by the real segment runner: a segment started twice (stopped, resumed with another
+    # thread count) counts the start that finished, the last one; a command without -j / -np is serial.
+    from harness.dem.engine import logged_threads, run_streaming
+
+    log = tmp_path / "run.log"
+    py = [sys.executable, "-c", "pass"]
+    for name, extra in (("seg_0001", ["-j1"]), ("seg_0002", ["-j1"]), ("seg_0002", ["-j2"]),
+                        ("seg_0003", []), ("seg_0004", ["-np", "4"])):
+        rc, _, _ = run_streaming(py + extra, tmp_path, log, name, 30.0, None)
+        assert rc == 0
+    assert logged_threads(log) == {"seg_0001": 1, "seg_0002": 2, "seg_0003": 1, "seg_0004": 4}
+    assert logged_threads(tmp_path / "missing.log") == {}

@@ -217,3 +217,21 @@ def test_agreement_table_compares_flow_heights_with_a_level_crossing_error():
     assert row["lammps_se"] == pytest.approx(se, rel=0.02)
     assert row["difference"] == pytest.approx(-0.1, abs=0.011)
     assert abs(row["z"]) == pytest.approx(0.1 / (math.sqrt(2) * se), rel=0.12) and not row["agree"]
+
+
+def test_cost_table_rates_the_steady_segments_at_the_final_thread_count():
+    # A run resumed with 2 threads after 1-thread segments: the averaging rate is the median of
+    # its 2-thread averaging segments only (flow-phase and 1-thread segments excluded); a run whose
+    # segments record no thread count uses all its averaging segments.
+    from harness.dem.agreement import cost_table
+
+    seg = lambda ph, sps, th="absent": {"phase": ph, "steps_per_s": sps, **({} if th == "absent" else {"threads": th})}
+    yade = {"steps": 10, "wall_s": 1.0, "steps_per_s": 10.0, "ranks": 2,
+            "segments": [seg("flow", 900.0, 2), seg("average", 130.0, None), seg("average", 140.0, 1),
+                         seg("average", 300.0, 2), seg("average", 410.0, 2), seg("average", 350.0, 2)]}
+    lammps = {"steps": 10, "wall_s": 1.0, "steps_per_s": 10.0, "ranks": 1,
+              "segments": [seg("flow", 5.0), seg("average", 2000.0), seg("average", 2400.0)]}
+    rows = {r["engine"]: r for r in cost_table({"yade": yade, "lammps": lammps})}
+    assert rows["yade"]["avg_steps_per_s"] == 350.0 and rows["yade"]["avg_segments"] == 3
+    assert rows["lammps"]["avg_steps_per_s"] == 2200.0 and rows["lammps"]["avg_segments"] == 2
+    assert cost_table({"yade": {"steps": 1}})[0]["avg_steps_per_s"] is None

@@ -11,6 +11,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from scipy.signal import lfilter
 
+from harness import time_mean
 from harness.dem import steady
 
 DT = 0.2  # the fidelity ladder's log_dt: energy samples every 0.2 (d/g)^1/2
@@ -40,7 +41,7 @@ def test_blocking_error_of_ar1_mean(phi):
     ses, means = [], []
     for s in range(seeds):
         x = ar1(n, phi, 1.0, np.random.default_rng(s))
-        ses.append(float(steady.blocking(x).se))
+        ses.append(float(time_mean.blocking(x).se))
         means.append(float(x.mean()))
     ses, means = np.array(ses), np.array(means)
     # The median estimate is within 10 % of the exact value: blocks >= 5 tau leave a bias
@@ -52,7 +53,7 @@ def test_blocking_error_of_ar1_mean(phi):
     cover = np.mean(np.abs(means) < 1.645 * ses)
     assert 0.80 <= cover <= 0.97
     # tau = n Var(mean) / Var(x): (1 + phi)/(1 - phi) for an AR(1)
-    tau = steady.blocking(ar1(n, phi, 1.0, np.random.default_rng(99))).tau
+    tau = time_mean.blocking(ar1(n, phi, 1.0, np.random.default_rng(99))).tau
     assert float(tau) == pytest.approx((1 + phi) / (1 - phi), rel=0.35)
 
 
@@ -60,28 +61,28 @@ def test_naive_error_would_be_far_too_small_for_correlated_data():
     # The estimator must account for the correlation: for phi = 0.9 the naive SE is 4.4 x too small.
     x = ar1(8192, 0.9, 1.0, np.random.default_rng(7))
     naive = x.std(ddof=1) / math.sqrt(len(x))
-    assert float(steady.mean_standard_error(x)) > 3.0 * naive
+    assert float(time_mean.mean_standard_error(x)) > 3.0 * naive
 
 
 def test_blocking_columns_constant_and_short_series():
     rng = np.random.default_rng(3)
     x = np.column_stack([ar1(2048, 0.0, 1.0, rng), ar1(2048, 0.8, 2.0, rng), np.full(2048, 5.0)])
-    b = steady.blocking(x)
+    b = time_mean.blocking(x)
     assert b.se.shape == (3,) and b.tau.shape == (3,)
     assert b.se[2] == 0.0  # a constant has no error
     assert b.se[1] > b.se[0]  # larger and more correlated noise: larger error
-    assert steady.mean_standard_error(x.reshape(2048, 3, 1)).shape == (3, 1)
-    assert np.all(np.isinf(steady.mean_standard_error(np.ones((3, 2)))))  # too short: no estimate
-    assert not steady.blocking(np.arange(6.0)).converged  # one level only: no plateau to find
+    assert time_mean.mean_standard_error(x.reshape(2048, 3, 1)).shape == (3, 1)
+    assert np.all(np.isinf(time_mean.mean_standard_error(np.ones((3, 2)))))  # too short: no estimate
+    assert not time_mean.blocking(np.arange(6.0)).converged  # one level only: no plateau to find
     with pytest.raises(ValueError, match="at least 4 samples"):
-        steady.blocking(np.ones(3))
+        time_mean.blocking(np.ones(3))
 
 
 @settings(max_examples=30, deadline=None)
 @given(scale=st.floats(1e-3, 1e4), shift=st.floats(-1e4, 1e4), seed=st.integers(0, 2**31 - 1))
 def test_blocking_is_affine_equivariant(scale, shift, seed):
     x = ar1(1024, 0.7, 1.0, np.random.default_rng(seed))
-    a, b = steady.blocking(x), steady.blocking(scale * x + shift)
+    a, b = time_mean.blocking(x), time_mean.blocking(scale * x + shift)
     assert float(b.se) == pytest.approx(scale * float(a.se), rel=1e-6)
     assert float(b.tau) == pytest.approx(float(a.tau), rel=1e-6)
 

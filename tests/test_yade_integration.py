@@ -355,6 +355,7 @@ def test_default_relative_root_and_a_start_up_retry(tmp_path, monkeypatch):
     # the generated script wrote every flowing segment's end-state heights (layering check)
     flowing = [g for g in prov["segments"] if g["phase"] != "settle"]
     assert len(prov["layering"]) == len(flowing) > 0
+    assert all(g["threads"] == 1 for g in prov["segments"])  # YadeEngine() runs -j1; recorded per segment
     assert all(0.0 <= rec["psi"] <= 1.0 and not rec["ordered"] for rec in prov["layering"])
 
 

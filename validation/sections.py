@@ -122,7 +122,13 @@ def engine_agreement_committed(results: dict[str, Any], out_dir: Path) -> tuple[
                    "passed its own steady-state test before averaging. z = Δ/σ, σ = (se_A² + se_B²)^½; agree: "
                    "|z| ≤ 3.</p>"
                    + report.table_html(rows, _cols(rows, ("level", "scenario", "quantity", "steady")))
-                   + "<h3>Cost of the paired runs</h3>" + report.table_html(cost, _cols(cost, ("level", "scenario", "engine"))))
+                   + "<h3>Cost of the paired runs</h3><p><code>steps_per_s</code>: the run's total, over whatever "
+                   "ran beside it on the machine; <code>avg_steps_per_s</code>: median over the run's averaging "
+                   "segments (the steady flow) run with <code>ranks</code> threads (YADE) or MPI ranks (LAMMPS). "
+                   "Rates of one engine drift by tens of per cent with the machine's load; the like-for-like "
+                   "ratio is the paired benchmark's (<code>benchmarks/bench_lammps.py</code>: the engines "
+                   "alternate on the same scene).</p>"
+                   + report.table_html(cost, _cols(cost, ("level", "scenario", "engine"))))
 
 
 def energy_budget(results: dict[str, Any], out_dir: Path) -> tuple[str, str]:

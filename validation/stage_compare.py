@@ -59,7 +59,9 @@ def committed_engine_agreement(results_root=None) -> dict[str, list[dict[str, An
     for fid, eng, sid in dem_dataset.list_entries(root):
         e = dem_dataset.load_entry(root, fid, eng, sid)
         if e is not None and "w1" in e.profiles:
-            groups.setdefault((fid, sid), {})[eng] = {"profile": e.profiles["w1"], **e.status}
+            groups.setdefault((fid, sid), {})[eng] = {"profile": e.profiles["w1"], **e.status,
+                                                      "ranks": e.provenance.get("engine_threads"),
+                                                      "segments": e.provenance.get("segments")}
     out: dict[str, list[dict[str, Any]]] = {"rows": [], "cost": []}
     for (fid, sid), dems in sorted(groups.items()):
         if len(dems) == 2:

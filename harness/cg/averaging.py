@@ -1,7 +1,7 @@
 """Time averaging of coarse-grained profiles (streaming, bounded memory) with standard errors.
 
 Units d = rho_p = g = 1. Each snapshot has equal weight. The standard error of a time mean is the
-code base's one estimator, :func:`harness.dem.steady.mean_standard_error` (automated
+code base's one estimator, :func:`harness.time_mean.mean_standard_error` (automated
 Flyvbjerg–Petersen blocking), applied to a bounded series of block means: the accumulator keeps
 at most 2 x ``max_blocks`` block means, merging neighbours (doubling the block length) when full,
 so memory does not grow with the number of snapshots and the series handed to the estimator is
@@ -24,7 +24,7 @@ from typing import Iterable
 
 import numpy as np
 
-from ..dem.steady import mean_standard_error
+from ..time_mean import mean_standard_error
 from ..snapshot import Snapshot, load_snapshot
 from .fields import CONTACT_FIELDS, FIELDS, CGSpec, boundary_work, coarse_grain_snapshot, default_z, uses_lattice
 from .kernels import Lattice
@@ -179,7 +179,7 @@ class CGAccumulator:
         elif self._stats.naive:
             stderr = f"naive (independent samples: fewer than {MIN_SAMPLES} snapshots)"
         else:
-            stderr = (f"harness.dem.steady.mean_standard_error on {len(self._stats.blocks)} block means "
+            stderr = (f"harness.time_mean.mean_standard_error on {len(self._stats.blocks)} block means "
                       f"of {self._stats.block} snapshot(s)")
         return {
             "n_snapshots": self.n, "axis": s.axis, "w": s.w, "points": int(s.points),

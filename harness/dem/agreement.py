@@ -79,10 +79,22 @@ def agreement_table(frames: dict, heights: dict | None = None, n_sigma: float = 
 
 
 def cost_table(results: dict) -> list[dict]:
-    """Rows {engine, steps, wall_s, steps_per_s, ranks} from run results (`RunResult.to_dict()`
-    or the status.json of a run) of paired runs."""
+    """Rows {engine, steps, wall_s, steps_per_s, ranks, avg_steps_per_s, avg_segments} from run
+    results (`RunResult.to_dict()` or the status.json of a run, with ``ranks`` and ``segments``
+    from its provenance where known) of paired runs.
+
+    ``steps_per_s`` is the run's total, over whatever the machine ran beside it and any thread
+    count the run was resumed with; ``avg_steps_per_s`` is the median rate of the averaging
+    segments (the steady flow, the same state for both engines) run with ``ranks`` threads or MPI
+    ranks (a run whose segments record no thread count ran with its provenance's only one)."""
     rows = []
     for eng, r in sorted(results.items()):
+        ranks = r.get("ranks") or 1
+        segs = [s for s in (r.get("segments") or []) if s.get("phase") == "average" and s.get("steps_per_s")]
+        if any(s.get("threads") is not None for s in segs):
+            segs = [s for s in segs if s.get("threads") == ranks]
+        rates = [float(s["steps_per_s"]) for s in segs]
         rows.append({"engine": eng, "steps": r.get("steps"), "wall_s": r.get("wall_s"),
-                     "steps_per_s": r.get("steps_per_s"), "ranks": r.get("ranks", 1)})
+                     "steps_per_s": r.get("steps_per_s"), "ranks": ranks,
+                     "avg_steps_per_s": float(np.median(rates)) if rates else None, "avg_segments": len(rates)})
     return rows

@@ -174,6 +174,26 @@ def keep_niceness(pid: int) -> None:
         pass
 
 
+#: The thread or rank count in an engine command line: YADE ``-jN``, ``mpirun -np N``.
+_THREADS_FLAG = re.compile(r"(?:^|\s)(?:-j|-np\s+)(\d+)(?=\s|$)")
+
+
+def logged_threads(log_path: Path) -> dict[str, int]:
+    """Threads (YADE) or MPI ranks (LAMMPS) each segment of a run log ran with, by segment name.
+
+    Read from the ``=== segment NAME: CMD`` lines `run_streaming` writes; a segment started more
+    than once (stopped, resumed) counts its last start, the one that finished. A command without a
+    flag ran serially (1)."""
+    out: dict[str, int] = {}
+    try:
+        text = Path(log_path).read_text(errors="replace")
+    except OSError:
+        return out
+    for m in re.finditer(r"^=== segment (\S+): (.*)$", text, flags=re.M):
+        flag = _THREADS_FLAG.search(m.group(2))
+        out[m.group(1)] = int(flag.group(1)) if flag else 1
+    return out
+
 def run_streaming(cmd: list[str], cwd: Path, log_path: Path, name: str, timeout_s: float | None,
                   on_progress: Callable[[dict], None] | None, own_session: bool = False) -> tuple[int, float, bool]:
     """Run one engine segment: stream its output into ``log_path``, report progress lines, kill on timeout.

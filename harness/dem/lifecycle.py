@@ -39,7 +39,7 @@ from continuum.fileio import atomic_write_json, atomic_write_text, git_revision,
 from . import fidelity as fid_mod
 from . import chunks, order, profiles, steady
 from .contact import ContactParameters
-from .engine import Engine
+from .engine import Engine, logged_threads
 
 #: ``ordered``: the flow crystallized into sliding layers (`harness.dem.order`); the run stops there,
 #: since the state is outside what a disordered-flow theory describes.
@@ -513,7 +513,8 @@ class _Run:
             st["history"] = (st["history"] + [prev])[-2:] if st["checkpoint"] else st["history"]
             st["segment"] += 1
             st["segments"].append({"name": name, "phase": st["phase"], "t_end": s["t"], "steps": s["steps"],
-                                   "wall_s": s["wall_s"], "steps_per_s": s["steps_per_s"]})
+                                   "wall_s": s["wall_s"], "steps_per_s": s["steps_per_s"],
+                                   "threads": self.engine.threads})
             st["checkpoint"] = f"checkpoints/{Path(ctl['save']).name}"
             st["checkpoint_sha256"] = _sha256(Path(ctl["save"]))
             st.update(t=s["t"], iter=s["iter"], steps=st["steps"] + s["steps"], wall_s=st["wall_s"] + s["wall_s"],
@@ -615,6 +616,12 @@ class _Run:
             return None
 
     # ------------------------------------------------------------ results
+    def segments_with_threads(self, st: dict) -> list[dict]:
+        """The state's segment records, each with the threads (YADE) or ranks (LAMMPS) it ran with:
+        recorded since that field existed, read back from the run log's commands before."""
+        logged = logged_threads(self.log) if any("threads" not in s for s in st["segments"]) else {}
+        return [s if "threads" in s else {**s, "threads": logged.get(s["name"])} for s in st["segments"]]
+
     @staticmethod
     def last_layering(st: dict) -> dict:
         if not st.get("order"):
@@ -656,7 +663,7 @@ class _Run:
             "steady_state": st.get("verdict"),
             "core": st.get("core"),
             "layering": st.get("order", []), "t_ordered": st.get("t_ordered"),
-            "segments": st["segments"], "resumes": st.get("resumes", 0), "avg_restarts": st.get("avg_restarts", []), "segment_retries": st.get("retries", []),
+            "segments": self.segments_with_threads(st), "resumes": st.get("resumes", 0), "avg_restarts": st.get("avg_restarts", []), "segment_retries": st.get("retries", []),
             "recovered_from_corrupt": st.get("recovered", []), "start_from": st.get("start_from"),
             "status": status, "message": message, "failure": failure,
             "host": platform.node(), "python": sys.version.split()[0],

@@ -54,11 +54,11 @@ def slab_profiles(snap: Snapshot, dz: float = 1.0, zmax: float = 40.0) -> dict[s
 
 
 def slab_stats(paths: list[Path], dz: float = 1.0) -> dict:
-    """Time means and standard errors (`steady.mean_standard_error`, which accounts for the
+    """Time means and standard errors (`harness.time_mean.mean_standard_error`, which accounts for the
     correlation between snapshots) of the slab ν, u, T over the snapshot files ``paths``, as
     plain lists (JSON-able: a chunk keeps them, `harness.dem.chunks`). Slabs with no flowing
     sphere in a snapshot are NaN there and left out of that slab's mean."""
-    from .steady import mean_standard_error
+    from ..time_mean import mean_standard_error
 
     profs = [slab_profiles(load_snapshot(p), dz) for p in paths]
     out: dict = {"z": profs[0]["z"].tolist(), "n": len(profs),

@@ -466,6 +466,13 @@ def list_entries(results_root: str | Path = RESULTS_DIR) -> list[tuple[str, str,
 VARIANTS_DIR = "variants"
 
 
+def _slab_T(core: dict, prov: dict) -> float | None:
+    """The stopping rule's core T of a run, or None for a sidewall run recorded before it was
+    measured about the local mean velocity (`harness.dem.profiles`: it counted the spanwise shear)."""
+    walls = bool((prov.get("effective_scenario") or {}).get("sidewalls"))
+    return core.get("T_core") if not walls or core.get("T_about") else None
+
+
 def catalog(results_root: str | Path = RESULTS_DIR) -> dict[str, Any]:
     """Every committed entry (and every variant's) as report rows, plus the layering series.
 
@@ -490,7 +497,7 @@ def catalog(results_root: str | Path = RESULTS_DIR) -> dict[str, Any]:
                                    f"{float(src.get('t', 0)):.0f}") if src else "rest",
                          "t_steady": st.get("t_steady"), "t_averaged": st.get("t_averaged"),
                          "n_snapshots": st.get("n_snapshots"), "steps": st.get("steps"), "wall_s": st.get("wall_s"),
-                         "nu_core": core.get("nu_core"), "T_core": core.get("T_core"), "u_core": core.get("u_core"),
+                         "nu_core": core.get("nu_core"), "T_core": _slab_T(core, prov), "u_core": core.get("u_core"),
                          "max_core_relse": core.get("max_core_relse"), "psi_z": layer.get("psi"),
                          "t_ordered": layer.get("t_ordered")})
             series = _layering_series(e)

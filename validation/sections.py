@@ -85,7 +85,10 @@ def dem_data_set(results: dict[str, Any], out_dir: Path) -> tuple[str, str]:
             f"(layering order ψ<sub>z</sub> ≥ {order.ORDERED_PSI:g} at every check over ≥ {order.ORDERED_SPAN:g} "
             "(d/g)<sup>½</sup>, <code>harness.dem.order</code>) and was stopped, not averaged; <code>set</code> names a variant that answers a side question (e.g. a "
             "continuation path) and never stands in for a scene's entry. Core values: time means over the "
-            "averaging snapshots, relative s.e. by blocking.</p>"
+            "averaging snapshots, relative s.e. by blocking (the stopping rule's slab profiles, "
+            "<code>harness.dem.profiles</code>); between sidewalls T is the fluctuation about the local mean "
+            "velocity u(y, z), and sidewall runs recorded before it was show no T_core (theirs counted the "
+            "spanwise shear as temperature).</p>"
             + report.table_html(rows, _cols(rows, ("set", "level", "engine", "scenario", "status")), "status"))
     running = cat.get("in_progress") or []
     report.write_table(out_dir, "dem_in_progress", running)

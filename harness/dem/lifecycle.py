@@ -603,7 +603,7 @@ class _Run:
         stats = [c.slab() for c in parts] + ([profiles.slab_stats(snaps)] if snaps else [])
         a = profiles.summarize(profiles.combine(stats))
         return {k: a[k] for k in ("n_snapshots", "h", "nu_core", "u_core", "T_core", "u_b", "nu_core_relse",
-                                  "u_core_relse", "T_core_relse", "max_core_relse")}
+                                  "u_core_relse", "T_core_relse", "max_core_relse", "T_about") if k in a}
 
     def base_gap(self, st: dict) -> float | None:
         """Measured mean edge gap of the generated glued layer (first snapshot), for the report."""

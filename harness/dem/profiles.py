@@ -5,7 +5,11 @@ as weights) and serve only to decide when averaging may stop and to compare fide
 the coarse-graining of the validation (eqs. 5–17) lives elsewhere.
 
 ν(z) = Σ_i V_i∩slab / (A dz) over all spheres; u(z) and T(z) = ⟨|v − u|²⟩/3 are weighted by the
-same volumes over the flowing spheres. The flow height h and the *core* are those of
+same volumes over the flowing spheres. Between flat sidewalls (y not periodic) the mean velocity
+varies across the channel, so the fluctuation is taken about the mean of the sphere's spanwise
+bin (``dy`` = 2 d wide) of its slab, not about the slab's spanwise mean (which would count the
+spanwise shear as temperature), and, as in the coarse-graining (`harness.cg.fields`, the paper's
+Sec. 2.2), spheres centred within ``wall_band`` = 2 d of a wall are left out. The flow height h and the *core* are those of
 `harness.dem.regions` (h where the time-averaged ν falls to half its core value; the core
 between 3 d layers at the base and the top), so the stopping rule measures what the comparison
 uses. u_b is u in the slab at z_b = 1.5. (``h_com`` = 2⟨z⟩ − 1, the height of a uniform layer
@@ -30,27 +34,50 @@ def _cap_integral(s: np.ndarray, r: np.ndarray) -> np.ndarray:
     return np.pi * (r * r * (s + r) - (s**3 + r**3) / 3.0)
 
 
-def slab_profiles(snap: Snapshot, dz: float = 1.0, zmax: float = 40.0) -> dict[str, np.ndarray]:
+#: Spanwise bins of the fluctuation between sidewalls, and the band left out next to each wall (d).
+SPANWISE_BIN = 2.0
+WALL_BAND = 2.0
+#: What the slab T is measured about (kept with the statistics; older runs' sidewall T was about
+#: the slab's spanwise mean and included the spanwise shear).
+T_ABOUT_SPANWISE_BINS = "u(y, z): 2 d spanwise bins, 2 d wall bands left out"
+
+
+def slab_profiles(snap: Snapshot, dz: float = 1.0, zmax: float = 40.0, dy: float = SPANWISE_BIN,
+                  wall_band: float = WALL_BAND) -> dict[str, np.ndarray]:
     pos, vel, rad = snap.pos, snap.vel, snap.radius
     fixed = snap.fixed.astype(bool)
     box = snap.box
-    area = float(box[0] * box[1])
+    walls = not bool(snap.periodic[1])
+    width = float(box[1]) - 2.0 * wall_band if walls else float(box[1])
+    if width <= 0:
+        raise ValueError(f"{snap.source}: wall_band {wall_band:g} leaves nothing of L_y = {float(box[1]):g}")
+    keep = ((pos[:, 1] >= wall_band) & (pos[:, 1] <= float(box[1]) - wall_band)) if walls \
+        else np.ones(len(pos), bool)
+    area = float(box[0]) * width
     edges = np.arange(0.0, zmax + dz, dz)
-    z = pos[:, 2][:, None]
-    r = rad[:, None]
+    z = pos[keep, 2][:, None]
+    r = rad[keep, None]
     w = _cap_integral(edges[None, 1:] - z, r) - _cap_integral(edges[None, :-1] - z, r)  # (N, nbins)
     nu = w.sum(0) / (area * dz)
-    wf = w[~fixed]
-    vf = vel[~fixed]
+    flow = ~fixed[keep]
+    wf = w[flow]
+    vf = vel[keep][flow]
     m = wf.sum(0)
+    # spanwise bins (one bin without sidewalls): the fluctuation is about its own bin's mean
+    nby = max(1, int(round(width / dy))) if walls else 1
+    ybin = np.clip(((pos[keep, 1][flow] - wall_band) / width * nby).astype(int), 0, nby - 1)
+    dv2 = np.zeros_like(wf)
     with np.errstate(invalid="ignore", divide="ignore"):
         u = (wf * vf[:, 0:1]).sum(0) / m
-        mean_v = (wf[:, :, None] * vf[:, None, :]).sum(0) / m[:, None]
-        dv2 = ((vf[:, None, :] - mean_v[None, :, :]) ** 2).sum(-1)
-        T = (wf * dv2).sum(0) / m / 3.0
+        for j in range(nby):
+            sel = ybin == j
+            wj, vj = wf[sel], vf[sel]
+            mean_v = (wj[:, :, None] * vj[:, None, :]).sum(0) / wj.sum(0)[:, None]
+            dv2[sel] = ((vj[:, None, :] - mean_v[None, :, :]) ** 2).sum(-1)
+        T = (wf * np.nan_to_num(dv2)).sum(0) / m / 3.0
     zc = 0.5 * (edges[1:] + edges[:-1])
     h = 2.0 * float(pos[~fixed, 2].mean()) - 1.0
-    return {"z": zc, "nu": nu, "u": u, "T": T, "h": h}
+    return {"z": zc, "nu": nu, "u": u, "T": T, "h": h, "walls": walls}
 
 
 def slab_stats(paths: list[Path], dz: float = 1.0) -> dict:
@@ -63,6 +90,8 @@ def slab_stats(paths: list[Path], dz: float = 1.0) -> dict:
     profs = [slab_profiles(load_snapshot(p), dz) for p in paths]
     out: dict = {"z": profs[0]["z"].tolist(), "n": len(profs),
                  "h_com": float(np.mean([p["h"] for p in profs]))}
+    if profs[0]["walls"]:
+        out["T_about"] = T_ABOUT_SPANWISE_BINS
     for k in ("nu", "u", "T"):
         x = np.array([p[k] for p in profs])
         with warnings.catch_warnings():  # slabs above the flow hold no flowing sphere: NaN there
@@ -84,6 +113,9 @@ def combine(parts: list[dict]) -> dict:
             raise ValueError("slab statistics on different z grids cannot be combined")
     n = np.array([p["n"] for p in parts], float)
     out: dict = {"z": z, "n": int(n.sum()), "h_com": float(np.dot(n, [p["h_com"] for p in parts]) / n.sum())}
+    about = {p.get("T_about") for p in parts}
+    if about != {None}:  # parts measured about different means: say so (a chunk of an older version)
+        out["T_about"] = about.pop() if len(about) == 1 else "mixed: " + "; ".join(sorted(map(str, about)))
     for k in ("nu", "u", "T"):
         m = np.array([p[k] for p in parts], float)
         se = np.array([p[f"{k}_se"] for p in parts], float)
@@ -98,6 +130,8 @@ def summarize(stats: dict) -> dict:
     """Profiles, core values (the core of `regions.core_mask` under h from the time-averaged ν),
     their relative standard errors and u_b, from `slab_stats` (or `combine`)."""
     out: dict = {"z": np.asarray(stats["z"], float), "n_snapshots": int(stats["n"]), "h_com": stats["h_com"]}
+    if stats.get("T_about"):
+        out["T_about"] = stats["T_about"]
     worst = 0.0
     core = None
     for k in ("nu", "u", "T"):

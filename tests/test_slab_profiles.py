@@ -1,0 +1,77 @@
+"""The stopping rule's slab profiles (`harness.dem.profiles`): T between sidewalls is a fluctuation
+about the local mean velocity, not about the channel's spanwise mean.
+
+Synthetic particles (units d = ρ_p = g = 1): a uniform random packing of spheres of diameter 1 in
+a channel, velocity = a shear u_x(y) plus Gaussian thermal noise of known temperature T0 per
+component. Without sidewalls (y periodic) the same particles must give what they gave before
+(fluctuations about the slab mean: T0 plus the spanwise variance of u_x, /3).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from harness.dem import profiles
+from harness.snapshot import validate_arrays
+
+LX, LY, N = 10.0, 40.0, 6000
+T0 = 0.01
+SHEAR = 0.1  # du_x/dy across the channel
+
+
+def _channel(walls: bool, seed: int = 0):
+    rng = np.random.default_rng(seed)
+    pos = np.column_stack([rng.uniform(0, LX, N), rng.uniform(0, LY, N), rng.uniform(2.0, 12.0, N)])
+    vel = rng.normal(0.0, np.sqrt(T0), (N, 3))
+    vel[:, 0] += SHEAR * pos[:, 1]
+    arrays = dict(time=0.0, box=np.array([LX, LY, 40.0]), periodic=np.array([True, not walls, False]), pos=pos,
+                  vel=vel, omega=np.zeros((N, 3)), radius=np.full(N, 0.5), mass=np.full(N, np.pi / 6),
+                  fixed=np.zeros(N, bool))
+    return validate_arrays(arrays)
+
+
+def _core_T(p) -> float:
+    sel = (p["z"] > 4.0) & (p["z"] < 10.0)
+    return float(np.mean(p["T"][sel]))
+
+
+def test_sidewall_temperature_leaves_out_the_spanwise_shear():
+    p = profiles.slab_profiles(_channel(walls=True))
+    # Within a 2 d spanwise bin the shear still adds (SHEAR dy)^2 / 12 to <u_x'^2>, i.e. /3 to T;
+    # the bin mean is estimated from ~ 15 spheres per (bin, slab), which lowers the variance by
+    # about 1/n_eff (~ 7 %); 20 % covers both and the sampling noise of 6000 spheres over 6 slabs.
+    want = T0 + (SHEAR * profiles.SPANWISE_BIN) ** 2 / 12.0 / 3.0
+    assert _core_T(p) == pytest.approx(want, rel=0.2)
+    # about the channel's spanwise mean (the old definition) it would be T0 + SHEAR^2 (LY - 4)^2 / 36 = 37 T0
+    assert _core_T(p) < 1.5 * T0
+    # the wall bands are left out of the slab volume fraction too: uniform packing, same nu
+    nu_walls = float(np.mean(p["nu"][(p["z"] > 4.0) & (p["z"] < 10.0)]))
+    q = profiles.slab_profiles(_channel(walls=False))
+    nu_periodic = float(np.mean(q["nu"][(q["z"] > 4.0) & (q["z"] < 10.0)]))
+    assert nu_walls == pytest.approx(nu_periodic, rel=0.03)  # 3 %: sampling of 5400 vs 6000 spheres
+
+
+def test_without_sidewalls_the_fluctuation_is_about_the_slab_mean():
+    # y periodic: one spanwise bin, the whole width; the shear across y is part of the fluctuation
+    p = profiles.slab_profiles(_channel(walls=False))
+    want = T0 + SHEAR**2 * LY**2 / 12.0 / 3.0  # variance of a uniform u_x(y) over LY, /3
+    assert _core_T(p) == pytest.approx(want, rel=0.1)  # 10 %: sampling noise of 6000 spheres
+    assert not p["walls"]
+
+
+def test_slab_statistics_say_what_the_sidewall_temperature_is_about(tmp_path):
+    from harness.snapshot import write_snapshot
+
+    paths = []
+    for i in range(4):
+        s = _channel(walls=True, seed=i)
+        paths.append(write_snapshot(tmp_path / f"snap_{i:06d}.npz", time=float(i), box=s.box, periodic=s.periodic,
+                                    pos=s.pos, vel=s.vel, omega=s.omega, radius=s.radius, mass=s.mass,
+                                    fixed=s.fixed))
+    a = profiles.summarize(profiles.slab_stats(paths))
+    assert a["T_about"] == profiles.T_ABOUT_SPANWISE_BINS
+    old = dict(profiles.slab_stats(paths[:2]))
+    old.pop("T_about")  # a chunk written before the field existed
+    both = profiles.combine([old, profiles.slab_stats(paths[2:])])
+    assert both["T_about"].startswith("mixed")

@@ -99,6 +99,12 @@ WALL_ID = -1
 BRANCH_TOLERANCE = 1.1
 
 
+#: Measurements within this distance (d) of a flat sidewall are left out (the paper's Sec. 2.2: the
+#: coarse-graining kernel would reach beyond the wall there); used by the coarse-graining and by the
+#: DEM stopping rule's slab profiles alike.
+WALL_BAND = 2.0
+
+
 @dataclass(frozen=True)
 class Snapshot:
     """One validated DEM snapshot (see the module docstring for the meaning of each field)."""
@@ -133,6 +139,14 @@ class Snapshot:
     @property
     def n_flowing(self) -> int:
         return int(np.count_nonzero(~self.fixed))
+
+
+def interior_y(snap: Snapshot, band: float = WALL_BAND) -> tuple[float, float]:
+    """The spanwise range [band, L_y - band] of a snapshot between sidewalls (y not periodic)."""
+    Ly = float(snap.box[1])
+    if Ly - band <= band:
+        raise ValueError(f"{snap.source}: wall_band {band:g} leaves nothing of L_y = {Ly:g}")
+    return band, Ly - band
 
 
 def _fail(source: str, key: str, msg: str) -> ValueError:

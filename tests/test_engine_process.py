@@ -74,11 +74,17 @@ def test_the_run_log_tells_each_segment_its_thread_count(tmp_path):
     # thread count) counts the start that finished, the last one; a command without -j / -np is serial.
     from harness.dem.engine import logged_threads, run_streaming
 
+    from harness.dem.lammps import LammpsEngine
+    from harness.dem.yade import YadeEngine
+
+    # the command lines the engines build (run here as arguments of a no-op Python, not executed)
+    yade = lambda n: YadeEngine(threads=n).command(tmp_path / "script.py", tmp_path / "control.json")
+    lmp = lambda n: LammpsEngine(ranks=n).command(tmp_path / "in.lmp", tmp_path / "lammps.log")
     log = tmp_path / "run.log"
     py = [sys.executable, "-c", "pass"]
-    for name, extra in (("seg_0001", ["-j1"]), ("seg_0002", ["-j1"]), ("seg_0002", ["-j2"]),
-                        ("seg_0003", []), ("seg_0004", ["-np", "4"])):
-        rc, _, _ = run_streaming(py + extra, tmp_path, log, name, 30.0, None)
+    for name, cmd in (("seg_0001", yade(1)), ("seg_0002", yade(1)), ("seg_0002", yade(3)),
+                      ("seg_0003", lmp(1)), ("seg_0004", lmp(2))):
+        rc, _, _ = run_streaming(py + cmd, tmp_path, log, name, 30.0, None)
         assert rc == 0
-    assert logged_threads(log) == {"seg_0001": 1, "seg_0002": 2, "seg_0003": 1, "seg_0004": 4}
+    assert logged_threads(log) == {"seg_0001": 1, "seg_0002": 3, "seg_0003": 1, "seg_0004": 2}
     assert logged_threads(tmp_path / "missing.log") == {}

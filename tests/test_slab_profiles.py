@@ -25,9 +25,13 @@ def _channel(walls: bool, seed: int = 0):
     pos = np.column_stack([rng.uniform(0, LX, N), rng.uniform(0, LY, N), rng.uniform(2.0, 12.0, N)])
     vel = rng.normal(0.0, np.sqrt(T0), (N, 3))
     vel[:, 0] += SHEAR * pos[:, 1]
+    fixed = np.zeros(N, bool)
+    fixed[:150] = True  # a "base": glued spheres count in nu, not in u and T
+    pos[:150, 2] = 0.5
+    vel[:150] = 0.0
     arrays = dict(time=0.0, box=np.array([LX, LY, 40.0]), periodic=np.array([True, not walls, False]), pos=pos,
                   vel=vel, omega=np.zeros((N, 3)), radius=np.full(N, 0.5), mass=np.full(N, np.pi / 6),
-                  fixed=np.zeros(N, bool))
+                  fixed=fixed)
     return validate_arrays(arrays)
 
 
@@ -38,11 +42,12 @@ def _core_T(p) -> float:
 
 def test_sidewall_temperature_leaves_out_the_spanwise_shear():
     p = profiles.slab_profiles(_channel(walls=True))
-    # Within a 2 d spanwise bin the shear still adds (SHEAR dy)^2 / 12 to <u_x'^2>, i.e. /3 to T;
-    # the bin mean is estimated from ~ 15 spheres per (bin, slab), which lowers the variance by
-    # about 1/n_eff (~ 7 %); 20 % covers both and the sampling noise of 6000 spheres over 6 slabs.
+    # Within a 2 d spanwise bin the shear still adds (SHEAR dy)^2 / 12 to <u_x'^2>, i.e. /3 to T
+    # (a 1 d or 3 d bin would give 0.98 or 1.13 times this). The bias of a variance about a mean of
+    # ~ 15 spheres per (bin, slab) is corrected; what is left is sampling noise: over seeds 0-3 the
+    # core T scatters by 3 % about the expectation, hence 5 %.
     want = T0 + (SHEAR * profiles.SPANWISE_BIN) ** 2 / 12.0 / 3.0
-    assert _core_T(p) == pytest.approx(want, rel=0.2)
+    assert _core_T(p) == pytest.approx(want, rel=0.05)
     # about the channel's spanwise mean (the old definition) it would be T0 + SHEAR^2 (LY - 4)^2 / 36 = 37 T0
     assert _core_T(p) < 1.5 * T0
     # the wall bands are left out of the slab volume fraction too: uniform packing, same nu
@@ -53,11 +58,23 @@ def test_sidewall_temperature_leaves_out_the_spanwise_shear():
 
 
 def test_without_sidewalls_the_fluctuation_is_about_the_slab_mean():
-    # y periodic: one spanwise bin, the whole width; the shear across y is part of the fluctuation
-    p = profiles.slab_profiles(_channel(walls=False))
+    # y periodic: the whole width, the slab's mean; the shear across y is part of the fluctuation
+    snap = _channel(walls=False)
+    p = profiles.slab_profiles(snap)
     want = T0 + SHEAR**2 * LY**2 / 12.0 / 3.0  # variance of a uniform u_x(y) over LY, /3
     assert _core_T(p) == pytest.approx(want, rel=0.1)  # 10 %: sampling noise of 6000 spheres
     assert not p["walls"]
+    # ... exactly the definition runs without sidewalls have always used (their committed records
+    # and partial averages stay comparable): written out here, empty slabs (NaN) included
+    edges = np.arange(0.0, 41.0, 1.0)
+    z, r = snap.pos[:, 2][:, None], snap.radius[:, None]
+    w = profiles._cap_integral(edges[None, 1:] - z, r) - profiles._cap_integral(edges[None, :-1] - z, r)
+    wf, vf = w[~snap.fixed], snap.vel[~snap.fixed]
+    with np.errstate(invalid="ignore", divide="ignore"):
+        mean_v = (wf[:, :, None] * vf[:, None, :]).sum(0) / wf.sum(0)[:, None]
+        T = (wf * ((vf[:, None, :] - mean_v[None]) ** 2).sum(-1)).sum(0) / wf.sum(0) / 3.0
+    assert np.array_equal(p["T"], T, equal_nan=True) and np.isnan(T[-1])
+    assert np.array_equal(p["nu"], w.sum(0) / (LX * LY))
 
 
 def test_slab_statistics_say_what_the_sidewall_temperature_is_about(tmp_path):

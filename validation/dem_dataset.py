@@ -466,11 +466,14 @@ def list_entries(results_root: str | Path = RESULTS_DIR) -> list[tuple[str, str,
 VARIANTS_DIR = "variants"
 
 
-def _slab_T(core: dict, prov: dict) -> float | None:
-    """The stopping rule's core T of a run, or None for a sidewall run recorded before it was
-    measured about the local mean velocity (`harness.dem.profiles`: it counted the spanwise shear)."""
+def _slab_T_valid(core: dict, prov: dict) -> bool:
+    """Whether a run's stopping-rule core T (and so its max rel. s.e.) means temperature: always
+    without sidewalls; between them only if measured about the local mean velocity throughout
+    (`harness.dem.profiles`; older sidewall records counted the spanwise shear)."""
+    from harness.dem.profiles import T_ABOUT_SPANWISE_BINS
+
     walls = bool((prov.get("effective_scenario") or {}).get("sidewalls"))
-    return core.get("T_core") if not walls or core.get("T_about") else None
+    return not walls or core.get("T_about") == T_ABOUT_SPANWISE_BINS
 
 
 def catalog(results_root: str | Path = RESULTS_DIR) -> dict[str, Any]:
@@ -492,13 +495,15 @@ def catalog(results_root: str | Path = RESULTS_DIR) -> dict[str, Any]:
             core = st.get("core") or {}
             layer = st.get("layering") or {}
             src = prov.get("start_from") or {}
+            t_ok = _slab_T_valid(core, prov)
             rows.append({"set": name, "level": fid, "engine": eng, "scenario": sid, "status": st.get("status"),
                          "start": (f"{src.get('engine', eng)} {src.get('scenario')}/{src.get('fidelity')} at t = "
                                    f"{float(src.get('t', 0)):.0f}") if src else "rest",
                          "t_steady": st.get("t_steady"), "t_averaged": st.get("t_averaged"),
                          "n_snapshots": st.get("n_snapshots"), "steps": st.get("steps"), "wall_s": st.get("wall_s"),
-                         "nu_core": core.get("nu_core"), "T_core": _slab_T(core, prov), "u_core": core.get("u_core"),
-                         "max_core_relse": core.get("max_core_relse"), "psi_z": layer.get("psi"),
+                         "nu_core": core.get("nu_core"), "T_core": core.get("T_core") if t_ok else None,
+                         "u_core": core.get("u_core"),
+                         "max_core_relse": core.get("max_core_relse") if t_ok else None, "psi_z": layer.get("psi"),
                          "t_ordered": layer.get("t_ordered")})
             series = _layering_series(e)
             if series is not None:

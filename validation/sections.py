@@ -87,8 +87,9 @@ def dem_data_set(results: dict[str, Any], out_dir: Path) -> tuple[str, str]:
             "continuation path) and never stands in for a scene's entry. Core values: time means over the "
             "averaging snapshots, relative s.e. by blocking (the stopping rule's slab profiles, "
             "<code>harness.dem.profiles</code>); between sidewalls T is the fluctuation about the local mean "
-            "velocity u(y, z), and sidewall runs recorded before it was show no T_core (theirs counted the "
-            "spanwise shear as temperature).</p>"
+            "velocity u(y, z). Sidewall runs recorded before that definition show no T_core and no max rel. "
+            "s.e. (their slab T counted the spanwise shear as temperature); their ν and u are means over "
+            "the whole channel width.</p>"
             + report.table_html(rows, _cols(rows, ("set", "level", "engine", "scenario", "status")), "status"))
     running = cat.get("in_progress") or []
     report.write_table(out_dir, "dem_in_progress", running)

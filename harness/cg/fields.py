@@ -92,7 +92,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..snapshot import WALL_ID, Snapshot
+from ..snapshot import WALL_BAND, WALL_ID, Snapshot, interior_y
 from .kernels import Kernel1D, Kernel2D, Lattice, LatticeKernel1D
 
 FIELDS = ("nu", "rho", "vx", "vy", "vz", "T", "p", "sxx", "syy", "szz", "sxz", "Qz", "gamma_dot",
@@ -126,7 +126,7 @@ class CGSpec:
     points: int = 400
     z_range: tuple[float, float] | None = None
     correct_scale: bool = False
-    wall_band: float = 2.0
+    wall_band: float = WALL_BAND
     method: str = "auto"
 
     def __post_init__(self) -> None:
@@ -328,9 +328,7 @@ def _span_nodes(snap: Snapshot, spec: CGSpec):
     if snap.periodic[1]:
         n = max(8, int(math.ceil(Ly / h)))
         return (np.arange(n) + 0.5) * (Ly / n), np.full(n, 1.0 / n)
-    lo, hi = spec.wall_band, Ly - spec.wall_band
-    if hi <= lo:
-        raise ValueError(f"{snap.source}: wall_band {spec.wall_band:g} leaves nothing of L_y = {Ly:g}")
+    lo, hi = interior_y(snap, spec.wall_band)
     n = max(3, int(math.ceil((hi - lo) / h)) + 1)
     n += (n + 1) % 2  # odd for Simpson
     y = np.linspace(lo, hi, n)

@@ -86,7 +86,9 @@ def cost_table(results: dict) -> list[dict]:
     ``steps_per_s`` is the run's total, over whatever the machine ran beside it and any thread
     count the run was resumed with; ``avg_steps_per_s`` is the median rate of the averaging
     segments (the steady flow, the same state for both engines) run with ``ranks`` threads or MPI
-    ranks (a run whose segments record no thread count ran with its provenance's only one)."""
+    ranks. A run whose segments record no thread count (recorded since December 2026, or read back
+    from its run log) is assumed to have run them all with its provenance's ``ranks``; a segment
+    whose count is unknown (None) is left out when others are known."""
     rows = []
     for eng, r in sorted(results.items()):
         ranks = r.get("ranks") or 1

@@ -7,9 +7,12 @@ the coarse-graining of the validation (eqs. 5–17) lives elsewhere.
 ν(z) = Σ_i V_i∩slab / (A dz) over all spheres; u(z) and T(z) = ⟨|v − u|²⟩/3 are weighted by the
 same volumes over the flowing spheres. Between flat sidewalls (y not periodic) the mean velocity
 varies across the channel, so the fluctuation is taken about the mean of the sphere's spanwise
-bin (``dy`` = 2 d wide) of its slab, not about the slab's spanwise mean (which would count the
-spanwise shear as temperature), and, as in the coarse-graining (`harness.cg.fields`, the paper's
-Sec. 2.2), spheres centred within ``wall_band`` = 2 d of a wall are left out. The flow height h and the *core* are those of
+bin (``dy`` = 2 d wide) in its slab, not about the slab's spanwise mean (which would count the
+spanwise shear as temperature); each bin's weighted variance is divided by 1 − Σw²/(Σw)² (the
+bias of a variance about a mean estimated from the same few spheres), and spheres centred within
+`harness.snapshot.WALL_BAND` of a wall are left out (the coarse-graining leaves out its
+measurement points there).
+The flow height h and the *core* are those of
 `harness.dem.regions` (h where the time-averaged ν falls to half its core value; the core
 between 3 d layers at the base and the top), so the stopping rule measures what the comparison
 uses. u_b is u in the slab at z_b = 1.5. (``h_com`` = 2⟨z⟩ − 1, the height of a uniform layer
@@ -23,7 +26,7 @@ from pathlib import Path
 
 import numpy as np
 
-from harness.snapshot import Snapshot, load_snapshot
+from harness.snapshot import WALL_BAND, Snapshot, interior_y, load_snapshot
 
 from .regions import Z_B, core_mask, free_surface
 
@@ -34,9 +37,8 @@ def _cap_integral(s: np.ndarray, r: np.ndarray) -> np.ndarray:
     return np.pi * (r * r * (s + r) - (s**3 + r**3) / 3.0)
 
 
-#: Spanwise bins of the fluctuation between sidewalls, and the band left out next to each wall (d).
+#: Width (d) of the spanwise bins whose mean velocity a sidewall run's fluctuations are taken about.
 SPANWISE_BIN = 2.0
-WALL_BAND = 2.0
 #: What the slab T is measured about (kept with the statistics; older runs' sidewall T was about
 #: the slab's spanwise mean and included the spanwise shear).
 T_ABOUT_SPANWISE_BINS = "u(y, z): 2 d spanwise bins, 2 d wall bands left out"
@@ -44,16 +46,19 @@ T_ABOUT_SPANWISE_BINS = "u(y, z): 2 d spanwise bins, 2 d wall bands left out"
 
 def slab_profiles(snap: Snapshot, dz: float = 1.0, zmax: float = 40.0, dy: float = SPANWISE_BIN,
                   wall_band: float = WALL_BAND) -> dict[str, np.ndarray]:
+    """Slab ν, u, T (see the module docstring) of one snapshot: {z (slab centres), nu, u, T, h (the
+    centre-of-mass height), walls (True between sidewalls)}. NaN where a slab holds no flowing sphere."""
     pos, vel, rad = snap.pos, snap.vel, snap.radius
     fixed = snap.fixed.astype(bool)
     box = snap.box
     walls = not bool(snap.periodic[1])
-    width = float(box[1]) - 2.0 * wall_band if walls else float(box[1])
-    if width <= 0:
-        raise ValueError(f"{snap.source}: wall_band {wall_band:g} leaves nothing of L_y = {float(box[1]):g}")
-    keep = ((pos[:, 1] >= wall_band) & (pos[:, 1] <= float(box[1]) - wall_band)) if walls \
-        else np.ones(len(pos), bool)
-    area = float(box[0]) * width
+    if walls:
+        lo, hi = interior_y(snap, wall_band)
+        keep = (pos[:, 1] >= lo) & (pos[:, 1] <= hi)
+        area = float(box[0]) * (hi - lo)
+    else:
+        keep = np.ones(len(pos), bool)
+        area = float(box[0] * box[1])
     edges = np.arange(0.0, zmax + dz, dz)
     z = pos[keep, 2][:, None]
     r = rad[keep, None]
@@ -63,18 +68,24 @@ def slab_profiles(snap: Snapshot, dz: float = 1.0, zmax: float = 40.0, dy: float
     wf = w[flow]
     vf = vel[keep][flow]
     m = wf.sum(0)
-    # spanwise bins (one bin without sidewalls): the fluctuation is about its own bin's mean
-    nby = max(1, int(round(width / dy))) if walls else 1
-    ybin = np.clip(((pos[keep, 1][flow] - wall_band) / width * nby).astype(int), 0, nby - 1)
-    dv2 = np.zeros_like(wf)
     with np.errstate(invalid="ignore", divide="ignore"):
         u = (wf * vf[:, 0:1]).sum(0) / m
-        for j in range(nby):
-            sel = ybin == j
-            wj, vj = wf[sel], vf[sel]
-            mean_v = (wj[:, :, None] * vj[:, None, :]).sum(0) / wj.sum(0)[:, None]
-            dv2[sel] = ((vj[:, None, :] - mean_v[None, :, :]) ** 2).sum(-1)
-        T = (wf * np.nan_to_num(dv2)).sum(0) / m / 3.0
+        if not walls:
+            mean_v = (wf[:, :, None] * vf[:, None, :]).sum(0) / m[:, None]
+            dv2 = ((vf[:, None, :] - mean_v[None, :, :]) ** 2).sum(-1)
+            T = (wf * dv2).sum(0) / m / 3.0
+        else:
+            nby = max(1, int(round((hi - lo) / dy)))
+            ybin = np.clip(((pos[keep, 1][flow] - lo) / (hi - lo) * nby).astype(int), 0, nby - 1)
+            acc = np.zeros_like(m)
+            for j in range(nby):
+                wj, vj = wf[ybin == j], vf[ybin == j]
+                mj = wj.sum(0)
+                mean_v = (wj[:, :, None] * vj[:, None, :]).sum(0) / mj[:, None]
+                var = (wj * ((vj[:, None, :] - mean_v[None, :, :]) ** 2).sum(-1)).sum(0) / mj
+                keep_bias = 1.0 - (wj * wj).sum(0) / (mj * mj)  # 0 for a bin of one sphere: no estimate
+                acc += np.where((mj > 0) & (keep_bias > 0), mj * var / keep_bias, 0.0)
+            T = acc / m / 3.0
     zc = 0.5 * (edges[1:] + edges[:-1])
     h = 2.0 * float(pos[~fixed, 2].mean()) - 1.0
     return {"z": zc, "nu": nu, "u": u, "T": T, "h": h, "walls": walls}

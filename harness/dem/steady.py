@@ -1,4 +1,4 @@
-"""Steady-state test and the standard error of a time mean, for DEM time series.
+"""Steady-state test for DEM time series (kinetic energy, flow height).
 
 Units d = ρ_p = g = 1 (time in (d/g)^½). Pure functions on arrays; no I/O. The error of a time
 mean (τ, the noise floor) comes from the code base's one estimator, `harness.time_mean`.

@@ -45,6 +45,12 @@ class YadeEngine(ExternalEngine):
         return script_digest(text)
 
     # ---------------------------------------------------------------- one segment
+    def command(self, script: Path, control_path: Path, exe: str | None = None) -> list[str]:
+        """The command line of one segment: batch mode (``-n``), ``-j`` OpenMP threads, the script
+        with its control file."""
+        return [exe or self.require(), "-n", f"-j{self.threads}", "-x", str(Path(script).resolve()),
+                str(Path(control_path).resolve())]
+
     def run_segment(self, script: Path, control: dict, workdir: Path, log_path: Path,
                     timeout_s: float | None = None,
                     on_progress: Callable[[dict], None] | None = None) -> SegmentResult:
@@ -55,7 +61,7 @@ class YadeEngine(ExternalEngine):
         status_path = Path(control["status_json"])
         if status_path.exists():
             status_path.unlink()
-        cmd = [exe, "-n", f"-j{self.threads}", "-x", str(Path(script).resolve()), str(ctl_path.resolve())]
+        cmd = self.command(script, ctl_path, exe)
         offset = log_size(log_path)
         # own session, as LAMMPS: a `nice`d harness keeps its niceness under scheduler autogroups
         # (`harness.dem.engine.keep_niceness`); the child still dies with the harness.

@@ -76,6 +76,27 @@ def test_fit_wall_friction_recovers_slope():
     assert abs(mu - mu_w) < 4 * se and se < 0.01
 
 
+def test_wall_friction_error_counts_the_correlation_of_a_coarse_grained_profile():
+    # s/p noise smoothed by a Gaussian kernel of std 1 d on a 0.075 d grid (as the w = 1 d profiles):
+    # neighbouring points share their noise. The reported s.e. must match the scatter of mu_w over
+    # 300 such profiles; the independent-points formula is 8 x too small here. 35 %: the s.e.
+    # of the spread of 300 fits is 4 %; blocking on a core of ~ 4 kernel correlation lengths comes
+    # out 16 % low in the median (measured on these seeds).
+    theta, h, ly, mu_w = 28.0, 14.3, 66.0, 0.15
+    z = np.arange(4.5, 14.5, 0.075)
+    k = np.exp(-0.5 * (np.arange(-60, 61) * 0.075) ** 2)
+    k /= np.sqrt((k**2).sum())
+    rng = np.random.default_rng(3)
+    fits = []
+    for _ in range(300):
+        noise = np.convolve(rng.normal(0, 2e-3, z.size + 120), k, mode="valid")
+        sp = np.tan(np.radians(theta)) - mu_w / ly * (h - z) + noise
+        fits.append(compare.fit_wall_friction(z, sp, theta, h, ly))
+    mus, ses = np.array(fits).T
+    assert np.std(mus) == pytest.approx(np.median(ses), rel=0.35)
+    assert abs(np.mean(mus) - mu_w) < 4 * np.std(mus) / np.sqrt(len(mus))
+
+
 def _results_with(bvp_status, alg_status="ok"):
     sc = {}
     for en in (0.5, 0.6, 0.7):

@@ -81,8 +81,14 @@ def fit_wall_friction(z: np.ndarray, s_over_p: np.ndarray, theta_deg: float, h: 
                       weights: np.ndarray | None = None) -> tuple[float, float]:
     """Fit μ_w of eq. 51, s/p = tan θ − (μ_w/l_y)(h − z), by weighted least squares on the core.
 
-    Returns (μ_w, standard error). The intercept is fixed at tan θ, as in the paper's Fig. 9.
+    Returns (μ_w, standard error). The intercept is fixed at tan θ, as in the paper's Fig. 9. The
+    points of a coarse-grained profile are not independent (a w = 1 d kernel on a grid of ~0.07 d
+    correlates ~30 neighbours), so the residual-based s.e. is multiplied by the square root of the
+    residuals' correlation length in points (`harness.time_mean.blocking` along z; 1 for
+    independent points).
     """
+    from harness.time_mean import MIN_BLOCKS, blocking
+
     x = (h - np.asarray(z, float)) / l_y
     y = np.tan(np.radians(theta_deg)) - np.asarray(s_over_p, float)
     w = np.ones_like(x) if weights is None else np.asarray(weights, float)
@@ -94,4 +100,6 @@ def fit_wall_friction(z: np.ndarray, s_over_p: np.ndarray, theta_deg: float, h: 
     resid = y - mu * x
     dof = max(x.size - 1, 1)
     se = float(np.sqrt(np.sum(w * resid**2) / dof / np.sum(w * x * x)))
-    return mu, se
+    order = np.argsort(x)
+    tau = float(blocking(np.sqrt(w[order]) * resid[order], trend_dof=1).tau) if x.size >= 2 * MIN_BLOCKS else 1.0
+    return mu, se * float(np.sqrt(max(tau, 1.0)))

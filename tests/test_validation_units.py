@@ -462,8 +462,8 @@ def test_a_variant_goes_through_the_scene_stages_apart_from_the_paper_scenes(tmp
                                              "variant_sidewall_runs": [wall_run]}, out / "figures", out)
     walls = json.loads((out / "variant_sidewalls.json").read_text())
     assert walls == [{"scenario": "en0.5-th24-walls10x22-base165", "en": 0.5, "theta": 24.0, "level": "standard",
-                      "engine": "lammps", "status": "ok", "mu_w": 0.16, "mu_w_se": 0.01, "KE block CV": 0.02,
-                      "h block CV": 0.004}]
+                      "engine": "lammps", "status": "ok", "mu_w": 0.16, "mu_w_se": 0.01, "mu_w_szz": None,
+                      "mu_w_szz_se": None, "szz_over_p": None, "KE block CV": 0.02, "h block CV": 0.004}]
     dem_rows = json.loads((out / "variant_dem.json").read_text())
     assert [r["scene"] for r in dem_rows] == ["en0.7-th24-base130", "en0.7-th24"]
     assert [round(r["u_core"], 6) for r in dem_rows] == [3.9, 1.0]
@@ -529,3 +529,26 @@ def test_sidewall_variants_are_named_in_claims_5_and_6b_but_never_counted():
     row = claims.claim_sidewall_oscillation({"sidewall_runs": main6, "variant_sidewall_runs": [var]})
     assert row["verdict"] == "not tested"  # the main set has no e_n 0.5 run at 24 deg; the variant does not count
     assert "en0.5-th24-walls10x66-base495 (standard, lammps): ok → steady" in row["evidence"]
+
+
+def test_wall_fit_on_sigma_zz_recovers_mu_w_when_normal_stresses_differ():
+    # A sidewall profile that obeys eq. 51 in s/sigma_zz (the momentum balances' normal stress) with
+    # mu_w = 0.15, while p = sigma_zz / 1.05 (normal-stress differences as in DEM): the printed fit on
+    # s/p with intercept tan(theta) is pulled far off; the fit on s/sigma_zz recovers 0.15 (no noise:
+    # to the fit's rounding, 1e-9).
+    import pandas as pd
+
+    from validation import stage_compare
+
+    theta, ly, mu_w = 28.0, 66.0, 0.15
+    z = np.linspace(0.0, 20.0, 401)
+    nu = np.where(z < 14.5, 0.54, 0.0)
+    h = compare.free_surface(z, nu)
+    szz = 0.54 * np.cos(np.radians(theta)) * np.clip(h - z, 0, None)
+    s = szz * (np.tan(np.radians(theta)) - mu_w / ly * (h - z))
+    prof = pd.DataFrame({"z": z, "nu": nu, "s": s, "szz": szz, "p": szz / 1.05})
+    sc = type("Sc", (), {"id": "x", "en": 0.5, "theta": theta, "ly": ly})()
+    f = stage_compare.wall_fit(sc, {"profile": prof})
+    assert f["mu_w_szz"] == pytest.approx(mu_w, abs=1e-9)
+    assert f["szz_over_p"] == pytest.approx(1.05)
+    assert f["mu_w"] < 0.0  # s/p = 1.05 x (tan theta - ...) lies above tan theta in the core

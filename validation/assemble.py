@@ -60,7 +60,11 @@ def _variant_section(results: dict[str, Any], fig_dir: Path, out_dir: Path) -> t
     walls = _variant_wall_rows(results)
     report.write_table(out_dir, "variant_sidewalls", walls)
     walls_html = ("<h3>Sidewall scene variants (best committed level)</h3><p>status, μ_w from the core s/p "
-                  "(eq. 51) where the run has profiles, and the spread of 10 (d/g)<sup>½</sup> block means of KE "
+                  "(eq. 51, intercept tan θ, as printed) where the run has profiles; <code>mu_w_szz</code>: the "
+                  "same fit on s/σ<sub>zz</sub>, the normal stress the momentum balances (eqs. 18–19) carry, which "
+                  "eq. 51 equates with p by assuming isotropy (DEM's σ<sub>zz</sub>/p, <code>szz_over_p</code>, is "
+                  "above 1, so s/p sits above tan θ even without walls); s.e. counting the profile's correlation "
+                  "along z; and the spread of 10 (d/g)<sup>½</sup> block means of KE "
                   "and h (named in the evidence of claims 5 and 6b, not counted: the claims use the paper scenes "
                   "only).</p>" + report.table_html(walls, list(walls[0].keys()), "status")) if walls else ""
     vfits = [r for r in results.get("variant_sidewall_runs") or [] if "s_over_p" in r]
@@ -112,7 +116,8 @@ def _stress_ratio_figure(png: Path, fits: list[dict[str, Any]]) -> None:
 
 def _variant_wall_rows(results: dict[str, Any]) -> list[dict[str, Any]]:
     """One row per sidewall scene variant's committed run (`validation.stage_compare.sidewall_runs`)."""
-    return [{**{k: r.get(k) for k in ("scenario", "en", "theta", "level", "engine", "status", "mu_w", "mu_w_se")},
+    return [{**{k: r.get(k) for k in ("scenario", "en", "theta", "level", "engine", "status", "mu_w", "mu_w_se",
+                                      "mu_w_szz", "mu_w_szz_se", "szz_over_p")},
              "KE block CV": (r.get("oscillation") or {}).get("ke_cv"),
              "h block CV": (r.get("oscillation") or {}).get("h_cv")}
             for r in results.get("variant_sidewall_runs") or []]
@@ -256,7 +261,8 @@ def build(results: dict[str, Any], out_dir: Path) -> Path:
     if fits:
         png = fig_dir / "stress_ratio_walls.png"
         _stress_ratio_figure(png, fits)
-        wrows = [{**{k: f.get(k) for k in ("scenario", "en", "theta", "mu_w", "mu_w_se", "level", "engine", "status")},
+        wrows = [{**{k: f.get(k) for k in ("scenario", "en", "theta", "mu_w", "mu_w_se", "mu_w_szz", "mu_w_szz_se",
+                                          "szz_over_p", "level", "engine", "status")},
                   **{f"KE {k}": (f.get("oscillation") or {}).get(v) for k, v in
                      (("block CV", "ke_cv"), ("max/min", "ke_max_over_min"))},
                   "h block CV": (f.get("oscillation") or {}).get("h_cv")} for f in fits]

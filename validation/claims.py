@@ -186,6 +186,7 @@ def claim_wall_friction(results: Results) -> dict[str, str]:
     # named side questions (another channel width or base): shown, never counted
     var = "; ".join(f"{r['scenario']} ({r.get('level')}, {r.get('engine')}, {r.get('status')})"
                     + (f": μ_w = {r['mu_w']:.3f} ± {r['mu_w_se']:.3f}" if "mu_w" in r else "")
+                    + (f" (on s/σ_zz: {r['mu_w_szz']:.3f} ± {r['mu_w_szz_se']:.3f})" if "mu_w_szz" in r else "")
                     for r in results.get("variant_sidewall_runs") or [])
     var = f"; scene variants (not counted): {var}" if var else ""
     if not fits:

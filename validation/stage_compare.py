@@ -148,8 +148,19 @@ def wall_fit(sc, dem: dict[str, Any]) -> dict[str, Any] | None:
         w = 1.0 / np.maximum(se, 1e-6) ** 2
     l_y = float(getattr(sc, "ly", 66.0))
     mu, se = compare.fit_wall_friction(z[core], ratio[core], sc.theta, h, l_y, None if w is None else w[core])
-    return {"scenario": sc.id, "en": sc.en, "theta": sc.theta, "mu_w": mu, "mu_w_se": se, "h": h,
-            "z": z[core].tolist(), "s_over_p": ratio[core].tolist(), "l_y": l_y}
+    out = {"scenario": sc.id, "en": sc.en, "theta": sc.theta, "mu_w": mu, "mu_w_se": se, "h": h,
+           "z": z[core].tolist(), "s_over_p": ratio[core].tolist(), "l_y": l_y}
+    if "szz" in p:
+        # Eq. 51 comes from the momentum balances (eqs. 18-19) with isotropic normal stresses; the
+        # normal stress they balance is sigma_zz (= rho g cos(theta) x the hold-up above z), and DEM's
+        # sigma_zz / p is ~ 1.04-1.06 in the core, which shifts s/p off the fixed intercept tan(theta).
+        # The same fit on s / sigma_zz is reported beside the printed one.
+        rz = (p["s"] / p["szz"]).to_numpy()
+        wz = None if "s_se" not in p else 1.0 / np.maximum((p["s_se"] / p["szz"]).to_numpy(), 1e-6) ** 2
+        out["mu_w_szz"], out["mu_w_szz_se"] = compare.fit_wall_friction(z[core], rz[core], sc.theta, h, l_y,
+                                                                        None if wz is None else wz[core])
+        out["szz_over_p"] = float(np.nanmean((p["szz"] / p["p"]).to_numpy()[core]))
+    return out
 
 
 def _not_run(what: str) -> dict[str, Any]:

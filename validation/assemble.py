@@ -70,9 +70,11 @@ def _variant_section(results: dict[str, Any], fig_dir: Path, out_dir: Path) -> t
     vfits = [r for r in results.get("variant_sidewall_runs") or [] if "s_over_p" in r]
     if vfits:
         png = fig_dir / "stress_ratio_wall_variants.png"
-        _stress_ratio_figure(png, vfits)
-        walls_html += report.figure_html(png, "Sidewall scene variants: spanwise-averaged core s/p with the fitted "
-                                         "eq. 51 (each run's own l_y).", out_dir)
+        _stress_ratio_figure(png, vfits + [dict(f, scenario=f"{f['scenario']} (s/σ_zz)", s_over_p=f["s_over_szz"],
+                                                mu_w=f["mu_w_szz"]) for f in vfits if "s_over_szz" in f])
+        walls_html += report.figure_html(png, "Sidewall scene variants: spanwise-averaged core stress ratio with "
+                                         "the fitted eq. 51 (each run's own l_y): s/p as printed, and s/σ_zz "
+                                         "(labelled) with μ_w fitted to it.", out_dir)
     if not variants:
         report.write_table(out_dir, "variant_dem", [])
         report.write_table(out_dir, "variant_errors", [])

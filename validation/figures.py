@@ -181,7 +181,7 @@ def plot_stress_ratio(path: Path, series: Sequence[Mapping[str, Any]]) -> list[P
             ax.plot(np.tan(np.radians(s["theta_deg"])) - s["mu_w"] / s["l_y"] * (s["h"] - zz), zz, "-",
                     color=f"C{k}", lw=1)
         rows += [dict(series=s["label"], z=a, s_over_p=b, se=e) for a, b, e in zip(z, r, se)]
-    ax.set_xlabel(r"$s/p$")
+    ax.set_xlabel(r"$s/p$" if not any("σ_zz" in s["label"] for s in series) else r"$s/p$, $s/\sigma_{zz}$")
     ax.set_ylabel(r"$z/d$")
     ax.legend(fontsize=7, frameon=False)
     return _save(fig, path, pd.DataFrame(rows, columns=["series", "z", "s_over_p", "se"]))

@@ -160,6 +160,7 @@ def wall_fit(sc, dem: dict[str, Any]) -> dict[str, Any] | None:
         out["mu_w_szz"], out["mu_w_szz_se"] = compare.fit_wall_friction(z[core], rz[core], sc.theta, h, l_y,
                                                                         None if wz is None else wz[core])
         out["szz_over_p"] = float(np.nanmean((p["szz"] / p["p"]).to_numpy()[core]))
+        out["s_over_szz"] = rz[core].tolist()
     return out
 
 

@@ -116,10 +116,13 @@ def _stress_ratio_figure(png: Path, fits: list[dict[str, Any]]) -> None:
                                          h=f["h"], l_y=f["l_y"], mu_w=f["mu_w"]) for f in fits])
 
 
+#: The eq. 51 fit's columns of a sidewall run's row (`validation.stage_compare.wall_fit`).
+WALL_FIT_FIELDS = ("mu_w", "mu_w_se", "mu_w_szz", "mu_w_szz_se", "szz_over_p")
+
+
 def _variant_wall_rows(results: dict[str, Any]) -> list[dict[str, Any]]:
     """One row per sidewall scene variant's committed run (`validation.stage_compare.sidewall_runs`)."""
-    return [{**{k: r.get(k) for k in ("scenario", "en", "theta", "level", "engine", "status", "mu_w", "mu_w_se",
-                                      "mu_w_szz", "mu_w_szz_se", "szz_over_p")},
+    return [{**{k: r.get(k) for k in ("scenario", "en", "theta", "level", "engine", "status", *WALL_FIT_FIELDS)},
              "KE block CV": (r.get("oscillation") or {}).get("ke_cv"),
              "h block CV": (r.get("oscillation") or {}).get("h_cv")}
             for r in results.get("variant_sidewall_runs") or []]
@@ -263,8 +266,7 @@ def build(results: dict[str, Any], out_dir: Path) -> Path:
     if fits:
         png = fig_dir / "stress_ratio_walls.png"
         _stress_ratio_figure(png, fits)
-        wrows = [{**{k: f.get(k) for k in ("scenario", "en", "theta", "mu_w", "mu_w_se", "mu_w_szz", "mu_w_szz_se",
-                                          "szz_over_p", "level", "engine", "status")},
+        wrows = [{**{k: f.get(k) for k in ("scenario", "en", "theta", *WALL_FIT_FIELDS, "level", "engine", "status")},
                   **{f"KE {k}": (f.get("oscillation") or {}).get(v) for k, v in
                      (("block CV", "ke_cv"), ("max/min", "ke_max_over_min"))},
                   "h block CV": (f.get("oscillation") or {}).get("h_cv")} for f in fits]

@@ -141,26 +141,26 @@ def wall_fit(sc, dem: dict[str, Any]) -> dict[str, Any] | None:
     z = p["z"].to_numpy()
     h = compare.free_surface(z, p["nu"].to_numpy())
     core = compare.region_masks(z, 1.5, h)["core"]
-    ratio = (p["s"] / p["p"]).to_numpy()
-    w = None
-    if "s_se" in p:
-        se = (p["s_se"] / p["p"]).to_numpy()
-        w = 1.0 / np.maximum(se, 1e-6) ** 2
     l_y = float(getattr(sc, "ly", 66.0))
-    mu, se = compare.fit_wall_friction(z[core], ratio[core], sc.theta, h, l_y, None if w is None else w[core])
+
+    def fit(normal: str) -> tuple[np.ndarray, float, float]:
+        """s / (column ``normal``) in the core and its eq. 51 fit (μ_w, s.e.), weighted by 1/s.e.²."""
+        ratio = (p["s"] / p[normal]).to_numpy()
+        w = None if "s_se" not in p else 1.0 / np.maximum((p["s_se"] / p[normal]).to_numpy(), 1e-6) ** 2
+        return ratio[core], *compare.fit_wall_friction(z[core], ratio[core], sc.theta, h, l_y,
+                                                       None if w is None else w[core])
+
+    ratio, mu, se = fit("p")
     out = {"scenario": sc.id, "en": sc.en, "theta": sc.theta, "mu_w": mu, "mu_w_se": se, "h": h,
-           "z": z[core].tolist(), "s_over_p": ratio[core].tolist(), "l_y": l_y}
+           "z": z[core].tolist(), "s_over_p": ratio.tolist(), "l_y": l_y}
     if "szz" in p:
         # Eq. 51 comes from the momentum balances (eqs. 18-19) with isotropic normal stresses; the
         # normal stress they balance is sigma_zz (= rho g cos(theta) x the hold-up above z), and DEM's
         # sigma_zz / p is ~ 1.04-1.06 in the core, which shifts s/p off the fixed intercept tan(theta).
         # The same fit on s / sigma_zz is reported beside the printed one.
-        rz = (p["s"] / p["szz"]).to_numpy()
-        wz = None if "s_se" not in p else 1.0 / np.maximum((p["s_se"] / p["szz"]).to_numpy(), 1e-6) ** 2
-        out["mu_w_szz"], out["mu_w_szz_se"] = compare.fit_wall_friction(z[core], rz[core], sc.theta, h, l_y,
-                                                                        None if wz is None else wz[core])
+        rz, out["mu_w_szz"], out["mu_w_szz_se"] = fit("szz")
         out["szz_over_p"] = float(np.nanmean((p["szz"] / p["p"]).to_numpy()[core]))
-        out["s_over_szz"] = rz[core].tolist()
+        out["s_over_szz"] = rz.tolist()
     return out
 
 

@@ -3,7 +3,8 @@
 Reference case (issue 4): one snapshot of 3500 flowing + 180 fixed particles on a 20 x 10 d base
 with its contacts, onto 400 z-points, all fields; target < 50 ms on this machine. Also measured:
 the scaling with the number of particles (contacts grow with it) and of z-points, w = 0.1, the
-eq. 17 correction, and the (y, z) sidewall mode on a smaller sidewall box.
+eq. 17 correction, the (y, z) sidewall mode at the paper's sidewall size, and one snapshot of a
+sidewall run's export (our 66 d channel at the export's widths and grids).
 
 The snapshot: flowing spheres (d = 1) on a jittered simple-cubic lattice of spacing 0.98 d
 above a random base layer; contacts are 60 % of the lattice bonds (about 2 per particle, roughly
@@ -185,6 +186,19 @@ def main() -> None:
                      "cpu_best_ms": round(1e3 * CPU[-1], 2)})
         print(rows[-1])
     out["yz_mode"] = rows
+
+    # the export of a sidewall run (validation.dem_dataset): the 66 d channel of our variants
+    # (9662 flowing on 10 x 66 d) at the export's widths and grids: w = 1 (eq. 17) on 400 points,
+    # w = 0.1 on a 0.05 d grid over the flow (z 0-17, 341 points); Simpson nodes every w/2 spanwise
+    ex = synthetic(9662, lx=10.0, ly=66.0, periodic=(True, False, False))
+    rows = []
+    for w, zs, correct in ((1.0, np.linspace(-8.0, 25.0, 400), True), (0.1, np.linspace(0.0, 17.0, 341), False)):
+        b, m = best_of(lambda: coarse_grain_snapshot(ex, CGSpec(axis="yz", w=w, correct_scale=correct), zs), repeat=2)
+        rows.append({"n_flowing": ex.n_flowing, "n_contacts": ex.n_contacts, "box_xy": [10.0, 66.0],
+                     "points": int(zs.size), "w": w, "correct_scale": correct, "best_ms": round(1e3 * b, 2),
+                     "cpu_best_ms": round(1e3 * CPU[-1], 2)})
+        print(rows[-1])
+    out["yz_export"] = rows
     out["machine"]["loadavg_end"] = [round(x, 2) for x in os.getloadavg()]
     path = Path(__file__).resolve().parent / "results" / "cg.json"
     path.parent.mkdir(parents=True, exist_ok=True)

@@ -222,3 +222,91 @@ def test_the_resume_bundle_keeps_an_averaging_run_as_state_checkpoint_and_chunk(
     assert out.returncode == 0, out.stderr
     back = new / "yade" / "en0.7-th26" / "paper"
     assert chunks.covered(back, 0, json.loads((back / "state.json").read_text())["snapshot_index"]) == 6
+
+
+def test_an_export_of_chunks_from_an_earlier_cg_says_so(tmp_path):
+    """Profiles combined from a chunk another CG version wrote carry a ``mixed:`` code (the
+    report then labels the entry "coarse-grained by an earlier CG version"); chunks of today's
+    CG with or without later snapshots carry today's code."""
+    from validation import dem_dataset
+
+    run = _run_dir(tmp_path, 12)
+    c = dem_dataset.reduce_to_chunk(run, upto=8, log=lambda m: None)
+    now = dem_dataset.cg_code()
+    assert dem_dataset.combined_cg_code([c], True) == now
+    assert dem_dataset.combined_cg_code([c], False) == now
+    assert json.loads((c.path / chunks.META).read_text())["cg_code"] == now
+    old = SimpleNamespace(meta=lambda: {"cg_code": "0123456789abcdef"})
+    assert dem_dataset.combined_cg_code([old], False) == "0123456789abcdef"
+    assert dem_dataset.combined_cg_code([old, c], True) == "mixed:" + ",".join(sorted(["0123456789abcdef", now]))
+
+
+def _bundle(results, run, state_extra=None, engine="yade"):
+    """Put a run's chunks and averaging state into the resume bundle under ``results``."""
+    from validation import dem_dataset
+
+    dest = results / dem_dataset.RESUME_DIR / engine / "en0.7-th26" / "paper"
+    dest.mkdir(parents=True)
+    shutil.copytree(run / chunks.CHUNK_DIR, dest / chunks.CHUNK_DIR)
+    shutil.copyfile(run / "scene.json", dest / "scene.json")
+    st = {"phase": "average", "t": 150.0, "t_tilt": 20.0, "t_avg0": 100.0, "avg_i0": 0, "snapshot_index": 24,
+          **(state_extra or {})}
+    (dest / "state.json").write_text(json.dumps(st))
+    return dest
+
+
+def _committed(results, run, engine="lammps"):
+    """A committed entry (manifest last) holding the whole-window CG profiles of ``run``."""
+    from validation import dem_dataset
+    from validation.cache import write_manifest
+
+    d = dem_dataset.entry_dir(results, "paper", engine, "en0.7-th26")
+    d.mkdir(parents=True)
+    names = dem_dataset.write_profiles(d, dem_dataset.coarse_grain_run(run, False, 20.0))
+    prov = {"scenario": "en0.7-th26", "engine": engine, "steps": 1}
+    (d / "provenance.json").write_text(json.dumps(prov))
+    (d / "status.json").write_text(json.dumps({"status": "ok"}))
+    write_manifest(d, dem_dataset.entry_key(prov), {"cg_code": dem_dataset.cg_code()},
+                   names + ["provenance.json", "status.json"])
+
+
+def test_a_run_still_averaging_is_compared_provisionally_with_the_other_engines_entry(tmp_path):
+    """The bundle's partial averages (24 snapshots) against a committed entry of the other engine:
+    the same flow statistics (another seed) agree in every core quantity; the same flow moving
+    2 (g d)^½ faster (8 combined s.e. of core u: the column's AR(1) velocity makes them ~0.25)
+    does not agree in u_core."""
+    from validation import dem_dataset, stage_compare
+
+    ref = _run_dir(tmp_path / "ref", 40, seed=1)
+    results = tmp_path / "results"
+    _committed(results, ref)
+    same = _run_dir(tmp_path / "same", 24, seed=2)
+    dem_dataset.reduce_to_chunk(same, log=lambda m: None)
+    _bundle(results, same)
+    rows = stage_compare.provisional_engine_agreement(results)
+    by = {r["quantity"]: r for r in rows}
+    assert {"nu_core", "u_core", "T_core"} <= set(by)
+    r = by["u_core"]
+    assert (r["engine_in_progress"], r["n_snapshots"], r["t_averaged"], r["steady"]) == ("yade", 24, 50.0, True)
+    assert all(by[q]["agree"] for q in ("nu_core", "u_core", "T_core")), {q: by[q]["z"] for q in by}
+
+    fast = _run_dir(tmp_path / "fast", 24, seed=2)
+    for f in sorted((fast / "snapshots").glob("*.npz")):  # the same flow, 2 faster
+        with np.load(f) as z:
+            d = {k: z[k] for k in z.files}
+        d["vel"][~d["fixed"].astype(bool), 0] += 2.0
+        write_snapshot(f, **{k: d[k] for k in ("time", "box", "periodic", "pos", "vel", "omega", "radius",
+                                                "mass", "fixed")})
+    dem_dataset.reduce_to_chunk(fast, log=lambda m: None)
+    shutil.rmtree(results / dem_dataset.RESUME_DIR)
+    _bundle(results, fast)
+    by = {r["quantity"]: r for r in stage_compare.provisional_engine_agreement(results)}
+    assert not by["u_core"]["agree"] and by["u_core"]["z"] < -3 and by["nu_core"]["agree"]
+
+    # no provisional rows for a run not averaging, nor without the other engine's entry
+    shutil.rmtree(results / dem_dataset.RESUME_DIR)
+    _bundle(results, fast, {"phase": "flow"})
+    assert stage_compare.provisional_engine_agreement(results) == []
+    shutil.rmtree(results / dem_dataset.RESUME_DIR)
+    _bundle(results, fast, engine="lammps")
+    assert stage_compare.provisional_engine_agreement(results) == []

@@ -400,7 +400,8 @@ def test_yz_mode_sidewall_band_virial():
 
 
 def test_yz_banded_sums_equal_dense_sums():
-    """The chunked (8.5 w cut) evaluation used with sidewalls equals the dense products."""
+    """The tiled (8.5 w cut) evaluation used with sidewalls equals the dense products; at
+    w = 0.1 on a 0.05 d grid both axes are cut into tiles (z: 241 nodes, tiles of 34)."""
     rng = np.random.default_rng(12)
     n, box = 500, (6.0, 24.0, 12.0)
     pos = rng.uniform(0, 1, (n, 3)) * box
@@ -419,14 +420,17 @@ def test_yz_banded_sums_equal_dense_sums():
     for k in np.flatnonzero(wall)[:10]:
         rows.append((k, -1, [0.0, 1.0, 0.1], [pos[k, 0], 0.0, pos[k, 2]], [0, 0, 0]))
     s = make(pos, vel, box=box, periodic=(1, 0, 0), contacts=contacts(rows))
-    z = np.linspace(0, 12, 40)
-    for w in (0.4, 1.0):
+    for w, z in ((0.4, np.linspace(0, 12, 40)), (1.0, np.linspace(0, 12, 40)), (0.1, np.linspace(0, 12, 241))):
         a = coarse_grain_snapshot(s, CGSpec(axis="yz", w=w, correct_scale=True, wall_band=1.0), z)
         b = coarse_grain_snapshot(s, CGSpec(axis="yz", w=w, correct_scale=True, wall_band=1.0, method="direct"), z)
         for k in FIELDS:
             ok = np.isfinite(b[k])
             assert np.array_equal(ok, np.isfinite(a[k])), k
-            assert np.allclose(a[k][ok], b[k][ok], rtol=0, atol=1e-12 * np.max(np.abs(b[k][ok]))), k
+            # 1e-12 of the field's peak: rounding of the products; + 1e-20: a field made only of
+            # kernel tails beyond the cut (Gamma_base at w = 0.1: its sources lie far from every
+            # node, dense sum ~1e-25, tiled exactly 0), each tail below 2e-16 of its source's peak
+            atol = 1e-12 * np.max(np.abs(b[k][ok])) + 1e-20
+            assert np.allclose(a[k][ok], b[k][ok], rtol=0, atol=atol), k
 
 
 # ----------------------------------------------------------------------------- time averaging

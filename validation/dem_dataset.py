@@ -270,6 +270,14 @@ def reduce_to_chunk(run_dir: str | Path, upto: int | None = None, log: Callable[
     return c
 
 
+def combined_cg_code(parts, with_snapshots: bool) -> str:
+    """The CG code of profiles combined from partial averages (each carries the code that made
+    it) and, with ``with_snapshots``, snapshots coarse-grained now: that code when all agree, else
+    ``mixed:`` and the sorted codes (so the report labels the entry as made by an earlier CG)."""
+    codes = {str(c.meta().get("cg_code")) for c in parts} | ({cg_code()} if with_snapshots or not parts else set())
+    return codes.pop() if len(codes) == 1 else "mixed:" + ",".join(sorted(codes))
+
+
 #: File of an entry holding each width's CG summary (``DataFrame.attrs``: grid, base scalars).
 ATTRS_FILE = "cg_attrs.json"
 
@@ -337,6 +345,7 @@ def export_run(run_dir: str | Path, dest: str | Path = RESULTS_DIR, log: Callabl
     stage = Path(tempfile.mkdtemp(dir=final.parent, prefix=f".{sid}.export."))
     try:
         names, profiles = [], {}
+        cg = cg_code()
         if status.get("status") == "ordered":
             log(f"dem-export {engine}/{sid}/{fid}: crystallized (ordered): records and series only, no profiles")
         elif any(parts_snaps := window(run_dir)):
@@ -345,6 +354,7 @@ def export_run(run_dir: str | Path, dest: str | Path = RESULTS_DIR, log: Callabl
             log(f"dem-export {engine}/{sid}/{fid}: coarse-graining {len(snaps)} snapshots{kept} at w = 1, "
                 "1 (eq. 17), 0.1")
             profiles = coarse_grain_run(run_dir, bool(eff.get("sidewalls", False)), float(eff.get("lz", 60.0)))
+            cg = combined_cg_code(parts, bool(snaps))
             names = write_profiles(stage, profiles)
         elif status.get("status") != "ordered":
             raise ValueError(f"RUN_DIR {run_dir}: no snapshots to coarse-grain")
@@ -369,7 +379,6 @@ def export_run(run_dir: str | Path, dest: str | Path = RESULTS_DIR, log: Callabl
             names.append(checkpoint)
         elif ck is not None:
             log(f"dem-export: checkpoint {ck.name} ({ck.stat().st_size} bytes) exceeds {MAX_CHECKPOINT_BYTES}: not kept")
-        cg = cg_code()
         payload = {"scenario": sid, "engine": engine, "fidelity": fid, "status": status.get("status"),
                    "run_dir": str(run_dir), "cg_code": cg, "checkpoint": checkpoint,
                    "n_snapshots": int(profiles["w1"].attrs["n_snapshots"]) if profiles else 0,
@@ -515,6 +524,19 @@ def catalog(results_root: str | Path = RESULTS_DIR) -> dict[str, Any]:
 RESUME_DIR = "dem_resume"
 
 
+def bundled_runs(results_root: str | Path = RESULTS_DIR) -> list[tuple[str, str, str, Path, dict[str, Any]]]:
+    """(engine, scenario, level, run directory, saved state) of every run in the resume bundle."""
+    out = []
+    for st_path in sorted((Path(results_root) / RESUME_DIR).glob("*/*/*/state.json")):
+        try:
+            st = json.loads(st_path.read_text())
+        except (OSError, ValueError):
+            continue
+        eng, sid, fid = st_path.parent.relative_to(Path(results_root) / RESUME_DIR).parts
+        out.append((eng, sid, fid, st_path.parent, st))
+    return out
+
+
 def in_progress(results_root: str | Path = RESULTS_DIR) -> list[dict[str, Any]]:
     """Runs kept in the resume bundle (not finished yet), one row each, from their saved state:
     phase, time, time since tilt and averaged so far, the averaging window's snapshots and how
@@ -522,13 +544,7 @@ def in_progress(results_root: str | Path = RESULTS_DIR) -> list[dict[str, Any]]:
     from harness.dem import chunks
 
     rows = []
-    for st_path in sorted((Path(results_root) / RESUME_DIR).glob("*/*/*/state.json")):
-        run = st_path.parent
-        try:
-            st = json.loads(st_path.read_text())
-        except (OSError, ValueError):
-            continue
-        eng, sid, fid = run.relative_to(Path(results_root) / RESUME_DIR).parts
+    for eng, sid, fid, run, st in bundled_runs(results_root):
         t = float(st.get("t") or 0.0)
         avg = st.get("phase") == "average" and st.get("t_avg0") is not None
         i0 = chunks.window_start(st, run)
@@ -541,6 +557,22 @@ def in_progress(results_root: str | Path = RESULTS_DIR) -> list[dict[str, Any]]:
                      "averaging_restarts": len(st.get("avg_restarts", [])), "steps": st.get("steps"),
                      "wall_s": st.get("wall_s"), "max_core_relse": (st.get("core") or {}).get("max_core_relse")})
     return rows
+
+
+def partial_profiles(run_dir: str | Path, state: dict[str, Any]) -> dict[str, pd.DataFrame] | None:
+    """CG profiles (`WIDTHS`) of a run still averaging, from the partial averages of its window
+    kept so far (`harness.dem.chunks`; a bundled run keeps no snapshots), or None when it is not
+    averaging or has no partial average yet. ``attrs["n_snapshots"]`` says how much they hold."""
+    from harness.dem import chunks
+
+    run_dir = Path(run_dir)
+    if state.get("phase") != "average":
+        return None
+    parts = chunks.contiguous(run_dir, chunks.window_start(state, run_dir), state.get("snapshot_index", 0))
+    if not parts:
+        return None
+    sc = _scene_of(run_dir)
+    return coarse_grain_run(run_dir, sc["sidewalls"], sc["lz"])
 
 
 def _layering_series(e: Entry) -> dict[str, Any] | None:

@@ -60,8 +60,10 @@ def engine_agreement(results: dict[str, Any], out_dir: Path) -> tuple[str, str]:
     report.write_table(out_dir, "engine_cost", cost)
     title = "DEM engines: YADE vs LAMMPS at steady state"
     if not rows:
+        later = (" (a run still averaging is compared provisionally in \"DEM engines in the committed data set, "
+                 "level by level\")") if results.get("engine_agreement_provisional") else ""
         return title, _missing("no scenario has DEM profiles from both engines at this fidelity (e.g. YADE and "
-                               "LAMMPS paper-level runs of en0.7-th26, exported with `harness dem-export`)")
+                               "LAMMPS paper-level runs of en0.7-th26, exported with `harness dem-export`)" + later)
     body = ("<p>Difference of the two engines' core ν, u, T and base u_b, Q_b in units of the combined "
             "block-averaging standard error z = Δ/(se_A² + se_B²)^½ (agree: |z| ≤ 3). <code>steady</code> = both "
             "runs passed the steady-state test; a non-steady pair is no evidence about steady flow.</p>"
@@ -115,8 +117,9 @@ def engine_agreement_committed(results: dict[str, Any], out_dir: Path) -> tuple[
     rows, cost = ea.get("rows") or [], ea.get("cost") or []
     report.write_table(out_dir, "engine_agreement_committed", rows)
     report.write_table(out_dir, "engine_cost_committed", cost)
+    prov = _provisional_agreement(results, out_dir)
     if not rows:
-        return title, _missing("no level and scenario with committed entries from both engines")
+        return title, _missing("no level and scenario with committed entries from both engines") + prov
     starts = "; ".join(f"{r['level']} {r['scenario']} {r['engine']}: from {r['start']}" for r in
                        (results.get("dem_catalog") or {}).get("rows", [])
                        if r.get("set") == "main" and (r["level"], r["scenario"]) in {(x["level"], x["scenario"])
@@ -132,7 +135,24 @@ def engine_agreement_committed(results: dict[str, Any], out_dir: Path) -> tuple[
                    "Rates of one engine drift by tens of per cent with the machine's load; the like-for-like "
                    "ratio is the paired benchmark's (<code>benchmarks/bench_lammps.py</code>: the engines "
                    "alternate on the same scene).</p>"
-                   + report.table_html(cost, _cols(cost, ("level", "scenario", "engine"))))
+                   + report.table_html(cost, _cols(cost, ("level", "scenario", "engine"))) + prov)
+
+
+def _provisional_agreement(results: dict[str, Any], out_dir: Path) -> str:
+    """The subsection of runs still averaging (resume bundle) against the other engine's entry."""
+    rows = results.get("engine_agreement_provisional") or []
+    report.write_table(out_dir, "engine_agreement_provisional", rows)
+    if not rows:
+        return ""
+    return ("<h3>Provisional: a run still averaging against the committed other engine</h3><p>A run kept in the "
+            "resume bundle (see \"Runs in progress\") compared with the finished entry of the other engine at the "
+            "same level and scenario, from the partial averages of its window so far (<code>n_snapshots</code>, "
+            "<code>t_averaged</code>): the same coarse-graining and estimators as the table above, with the "
+            "larger standard errors of a shorter average. It becomes the table above when the run finishes and "
+            "is exported; until then it is no verdict. Data: "
+            "<code>engine_agreement_provisional.csv</code>.</p>"
+            + report.table_html(rows, _cols(rows, ("level", "scenario", "engine_in_progress", "n_snapshots",
+                                                   "t_averaged", "quantity", "steady"))))
 
 
 def energy_budget(results: dict[str, Any], out_dir: Path) -> tuple[str, str]:

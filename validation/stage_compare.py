@@ -71,6 +71,38 @@ def committed_engine_agreement(results_root=None) -> dict[str, list[dict[str, An
     return out
 
 
+def provisional_engine_agreement(results_root=None) -> list[dict[str, Any]]:
+    """`engine_agreement` rows of each run still averaging in the resume bundle against the
+    committed entry of the other engine at the same level and scenario, from the run's partial
+    averages so far (`dem_dataset.partial_profiles`: the same CG and estimator as a finished
+    entry, over fewer snapshots). A run averaging has passed its steady-state test, so the pair
+    is steady if the committed entry is. Each row adds ``level``, ``scenario``, the running
+    ``engine_in_progress`` with its ``n_snapshots`` and ``t_averaged`` so far."""
+    from harness.dem import agreement
+
+    from . import dem_dataset
+
+    root = dem_dataset.RESULTS_DIR if results_root is None else results_root
+    rows: list[dict[str, Any]] = []
+    for eng, sid, fid, run, st in dem_dataset.bundled_runs(root):
+        others = [(o, e) for o in ("lammps", "yade") if o != eng
+                  and (e := dem_dataset.load_entry(root, fid, o, sid)) is not None and "w1" in e.profiles]
+        if not others:
+            continue
+        prof = dem_dataset.partial_profiles(run, st)
+        if prof is None:
+            continue
+        for other, e in others:
+            frames = {eng: prof["w1"], other: e.profiles["w1"]}
+            heights = {k: compare.free_surface(f["z"].to_numpy(), f["nu"].to_numpy()) for k, f in frames.items()}
+            steady = e.status.get("status") == "ok"
+            extra = {"level": fid, "scenario": sid, "engine_in_progress": eng,
+                     "n_snapshots": int(prof["w1"].attrs.get("n_snapshots", 0)),
+                     "t_averaged": float(st["t"]) - float(st["t_avg0"]) if st.get("t_avg0") is not None else None}
+            rows += [{**extra, **r, "steady": steady} for r in agreement.agreement_table(frames, heights)]
+    return rows
+
+
 #: Block length ((d/g)^½) of the kinetic-energy block means whose spread measures oscillation.
 OSCILLATION_BLOCK = 10.0
 

@@ -302,47 +302,59 @@ class LatticeKernel1D(Kernel1D):
 class Kernel2D(_KernelBase):
     """Particle and contact sums for (y, z)-resolved CG on a (Ny, Nz) grid (x integrated).
 
-    Separable: sum_i f_i a(y - y_i) b(z - z_i) is a matrix product per column. With non-periodic
-    y (sidewalls) and ``banded``, y nodes are taken in chunks and only sources within 8.5 w of a
-    chunk enter (phi(8.5 w) / phi(0) = 2e-16: the same double-precision exactness as the rest).
+    Separable: sum_i f_i a(y - y_i) b(z - z_i) is a matrix product per tile. With ``banded`` the
+    grid is cut into tiles of :attr:`TILE_Y` x :attr:`TILE_Z` nodes along each non-periodic,
+    increasing axis (y between sidewalls; z), and a tile takes only the sources within 8.5 w of it
+    (phi(8.5 w) / phi(0) = 2e-16: the same double-precision exactness as the rest); an axis of
+    fewer than three tiles stays whole. Small tiles: a source's work is ~ (tile + 2 x 8.5 w / node
+    spacing) per axis, so the z tiles cut the w = 0.1 export of a sidewall run ~6x (benchmarks/bench_cg.py).
     """
 
-    CHUNK = 12
+    TILE_Y = 12
+    TILE_Z = 24
 
     def __init__(self, snap: Snapshot, y: np.ndarray, z: np.ndarray, w: float, banded: bool = True):
         self.y, self.z, self.w = y, z, w
         self.imy, self.imz = _images(snap, 1, w), _images(snap, 2, w)
         self.norm = 1.0 / snap.box[0]
-        self.banded = banded and self.imy.size == 1
+        self.banded = banded
+
+    def _tiles(self, grid: np.ndarray, images: np.ndarray, x: np.ndarray, size: int):
+        """[(k0, k1, sel)]: tiles grid[k0:k1] of ``size`` nodes and the indices into ``x`` of their sources."""
+        n = grid.size
+        cut = 8.5 * self.w
+        if not self.banded or images.size > 1 or n < 2 or not np.all(np.diff(grid) > 0):
+            return [(0, n, slice(None))]
+        if n < 3 * size:
+            return [(0, n, slice(None))]
+        order = np.argsort(x, kind="stable")
+        xs = x[order]
+        out = []
+        for k0 in range(0, n, size):
+            k1 = min(n, k0 + size)
+            lo = np.searchsorted(xs, grid[k0] - cut)
+            hi = np.searchsorted(xs, grid[k1 - 1] + cut, side="right")
+            out.append((k0, k1, np.sort(order[lo:hi])))
+        return out
 
     def _sum2d(self, ys, zs, terms):
         """terms: list of (d/dy?, d/dz?, coef (n, C)) -> list of (C, Ny, Nz) arrays."""
-        ny = self.y.size
-        out = [np.zeros((c.shape[1], ny, self.z.size)) for _, _, c in terms]
+        out = [np.zeros((c.shape[1], self.y.size, self.z.size)) for _, _, c in terms]
         if ys.size == 0:
             return out
         need_dy = any(t[0] for t in terms)
         need_dz = any(t[1] for t in terms)
-        if self.banded:
-            order = np.argsort(ys, kind="stable")
-            ysort = ys[order]
-            cut = 8.5 * self.w
-            chunks = []
-            for j0 in range(0, ny, self.CHUNK):
-                j1 = min(ny, j0 + self.CHUNK)
-                lo = np.searchsorted(ysort, self.y[j0] - cut)
-                hi = np.searchsorted(ysort, self.y[j1 - 1] + cut, side="right")
-                chunks.append((j0, j1, order[lo:hi]))
-        else:
-            chunks = [(0, ny, slice(None))]
-        for j0, j1, sel in chunks:
-            py, dpy = _phi(self.y[j0:j1], ys[sel], self.w, self.imy, deriv=need_dy)
-            pz, dpz = _phi(self.z, zs[sel], self.w, self.imz, deriv=need_dz)
-            for t, (dy, dz, coef) in enumerate(terms):
-                ay, az = (dpy if dy else py), (dpz if dz else pz)
-                cs = coef[sel]
-                for c in range(cs.shape[1]):
-                    out[t][c, j0:j1] += (ay * cs[:, c]) @ az.T
+        for j0, j1, sel in self._tiles(self.y, self.imy, ys, self.TILE_Y):
+            ysel, zsel = ys[sel], zs[sel]
+            csel = [c[sel] for _, _, c in terms]
+            py, dpy = _phi(self.y[j0:j1], ysel, self.w, self.imy, deriv=need_dy)
+            for k0, k1, sub in self._tiles(self.z, self.imz, zsel, self.TILE_Z):
+                pz, dpz = _phi(self.z[k0:k1], zsel[sub], self.w, self.imz, deriv=need_dz)
+                for t, (dy, dz, _c) in enumerate(terms):
+                    ay, az = (dpy if dy else py)[:, sub], (dpz if dz else pz)
+                    cs = csel[t][sub]
+                    for c in range(cs.shape[1]):
+                        out[t][c, j0:j1, k0:k1] += (ay * cs[:, c]) @ az.T
         return out
 
     def particles(self, pos, moments, dmoments):

@@ -254,6 +254,20 @@ def test_committed_entry_is_verified_by_its_manifest(tmp_path):
     assert dem_dataset.load_entry(tmp_path, "paper", "lammps", "en0.7-th26") is None  # corrupted: not used
 
 
+def test_the_data_set_table_shows_the_core_every_comparison_uses(tmp_path):
+    """Beside the stopping rule's slab values, each entry's row carries h and the core ν, u, T of
+    its w = 1 d profile (`harness.dem.agreement.profile_quantities`): flat core values come back,
+    h is the last point with ν ≥ half the core value (the flat profile ends below z = 20), and the
+    worst relative s.e. is the T core's (0.01 / 0.1)."""
+    from validation import dem_dataset
+
+    _fake_entry(tmp_path, "paper", "en0.7-th26", 0.55, 0.1, 8.0)
+    (row,) = dem_dataset.catalog(tmp_path)["rows"]
+    assert row["cg_nu_core"] == pytest.approx(0.55) and row["cg_T_core"] == pytest.approx(0.1)
+    assert row["cg_u_core"] == pytest.approx(8.0) and row["cg_h"] == pytest.approx(19.9)
+    assert row["cg_max_core_relse"] == pytest.approx(0.1)
+
+
 def test_legacy_quick_entries_stay_readable():
     from validation import dem_dataset
 

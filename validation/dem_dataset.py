@@ -513,7 +513,7 @@ def catalog(results_root: str | Path = RESULTS_DIR) -> dict[str, Any]:
                          "nu_core": core.get("nu_core"), "T_core": core.get("T_core") if t_ok else None,
                          "u_core": core.get("u_core"),
                          "max_core_relse": core.get("max_core_relse") if t_ok else None, "psi_z": layer.get("psi"),
-                         "t_ordered": layer.get("t_ordered")})
+                         "t_ordered": layer.get("t_ordered"), **_cg_core(e)})
             series = _layering_series(e)
             if series is not None:
                 lay[f"{sid} {fid} {eng}" + ("" if name == "main" else f" ({name})")] = series
@@ -522,6 +522,19 @@ def catalog(results_root: str | Path = RESULTS_DIR) -> dict[str, Any]:
 
 #: Where `scripts/dem_resume_bundle` keeps runs still going when a session stops.
 RESUME_DIR = "dem_resume"
+
+
+def _cg_core(e: Entry) -> dict[str, float]:
+    """h and core ν, u, T of an entry's w = 1 d (eq. 17) profile (`harness.dem.agreement`: what
+    the comparisons use), with the worst relative s.e. of the three; {} without profiles."""
+    from harness.dem import agreement
+
+    if "w1" not in e.profiles:
+        return {}
+    q = agreement.profile_quantities(e.profiles["w1"])
+    rel = [se / abs(v) for v, se in (q[k] for k in ("nu_core", "u_core", "T_core")) if v]
+    return {"cg_h": q["h"][0], **{f"cg_{k}": q[k][0] for k in ("nu_core", "u_core", "T_core")},
+            "cg_max_core_relse": max(rel) if rel else math.nan}
 
 
 def bundled_runs(results_root: str | Path = RESULTS_DIR) -> list[tuple[str, str, str, Path, dict[str, Any]]]:

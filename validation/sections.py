@@ -91,7 +91,11 @@ def dem_data_set(results: dict[str, Any], out_dir: Path) -> tuple[str, str]:
             "<code>harness.dem.profiles</code>); between sidewalls T is the fluctuation about the local mean "
             "velocity u(y, z). Sidewall runs recorded before that definition show no T_core and no max rel. "
             "s.e. (their slab T counted the spanwise shear as temperature); their ν and u are means over "
-            "the whole channel width.</p>"
+            "the whole channel width. The slab values are the stopping rule's, recorded by the version that "
+            "ran (1 d slabs: the core gains or loses a whole slab as h crosses a slab centre, and T about the "
+            "slab mean counts the shear inside a slab); <code>cg_*</code>: h and the core of the w = 1 d profile "
+            "with the eq. 17 correction (<code>harness.dem.agreement</code>), what every comparison in this "
+            "report uses.</p>"
             + report.table_html(rows, _cols(rows, ("set", "level", "engine", "scenario", "status")), "status"))
     running = cat.get("in_progress") or []
     report.write_table(out_dir, "dem_in_progress", running)

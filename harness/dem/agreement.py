@@ -50,6 +50,16 @@ def _height_se(frame, h: float) -> float:
     return math.hypot(se_nu / abs(slope), dz / math.sqrt(12.0)) if slope != 0 else math.inf
 
 
+def profile_quantities(frame, h: float | None = None) -> dict[str, tuple[float, float]]:
+    """{quantity: (value, se)} of one profile: h and the `QUANTITIES` as defined in the module
+    docstring; ``h`` defaults to the profile's `regions.free_surface`."""
+    if h is None:
+        h = free_surface(np.asarray(frame["z"], float), np.asarray(frame["nu"], float))
+    out = {name: _value(frame, col, name, h) for name, col in QUANTITIES}
+    out["h"] = (h, _height_se(frame, h))
+    return out
+
+
 def agreement_table(frames: dict, heights: dict | None = None, n_sigma: float = 3.0) -> list[dict]:
     """Rows {quantity, <engine>: value, <engine>_se, difference, sigma, z, agree} for two engines.
 
@@ -60,21 +70,15 @@ def agreement_table(frames: dict, heights: dict | None = None, n_sigma: float = 
     if heights is None:
         heights = {e: free_surface(np.asarray(f["z"], float), np.asarray(f["nu"], float)) for e, f in frames.items()}
     a, b = sorted(frames)
+    qa, qb = profile_quantities(frames[a], heights[a]), profile_quantities(frames[b], heights[b])
     rows = []
-    for name, col in QUANTITIES:
-        va, sa = _value(frames[a], col, name, heights[a])
-        vb, sb = _value(frames[b], col, name, heights[b])
+    for name in [q for q, _ in QUANTITIES] + ["h"]:
+        (va, sa), (vb, sb) = qa[name], qb[name]
         diff = va - vb
         sig = math.hypot(sa, sb)
         z = diff / sig if sig > 0 else math.inf if diff else 0.0
         rows.append({"quantity": name, a: va, f"{a}_se": sa, b: vb, f"{b}_se": sb, "difference": diff,
                      "sigma": sig, "z": z, "agree": bool(abs(z) <= n_sigma) if math.isfinite(sig) else None})
-    ha, hb = heights[a], heights[b]
-    sa, sb = _height_se(frames[a], ha), _height_se(frames[b], hb)
-    sig = math.hypot(sa, sb)
-    z = (ha - hb) / sig if sig > 0 else math.inf if ha != hb else 0.0
-    rows.append({"quantity": "h", a: ha, f"{a}_se": sa, b: hb, f"{b}_se": sb, "difference": ha - hb, "sigma": sig,
-                 "z": z, "agree": bool(abs(z) <= n_sigma) if math.isfinite(sig) else None})
     return rows
 
 

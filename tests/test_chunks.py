@@ -283,8 +283,9 @@ def test_a_run_still_averaging_is_compared_provisionally_with_the_other_engines_
     same = _run_dir(tmp_path / "same", 24, seed=2)
     dem_dataset.reduce_to_chunk(same, log=lambda m: None)
     _bundle(results, same)
-    rows = stage_compare.provisional_engine_agreement(results)
-    by = {r["quantity"]: r for r in rows}
+    got = stage_compare.provisional_engine_agreement(results)
+    by = {r["quantity"]: r for r in got["rows"]}
+    assert set(got["profiles"][("paper", "en0.7-th26")]) == {"lammps", "yade"}
     assert {"nu_core", "u_core", "T_core"} <= set(by)
     r = by["u_core"]
     assert (r["engine_in_progress"], r["n_snapshots"], r["t_averaged"], r["steady"]) == ("yade", 24, 50.0, True)
@@ -300,13 +301,13 @@ def test_a_run_still_averaging_is_compared_provisionally_with_the_other_engines_
     dem_dataset.reduce_to_chunk(fast, log=lambda m: None)
     shutil.rmtree(results / dem_dataset.RESUME_DIR)
     _bundle(results, fast)
-    by = {r["quantity"]: r for r in stage_compare.provisional_engine_agreement(results)}
+    by = {r["quantity"]: r for r in stage_compare.provisional_engine_agreement(results)["rows"]}
     assert not by["u_core"]["agree"] and by["u_core"]["z"] < -3 and by["nu_core"]["agree"]
 
     # no provisional rows for a run not averaging, nor without the other engine's entry
     shutil.rmtree(results / dem_dataset.RESUME_DIR)
     _bundle(results, fast, {"phase": "flow"})
-    assert stage_compare.provisional_engine_agreement(results) == []
+    assert stage_compare.provisional_engine_agreement(results) == {"rows": [], "profiles": {}}
     shutil.rmtree(results / dem_dataset.RESUME_DIR)
     _bundle(results, fast, engine="lammps")
-    assert stage_compare.provisional_engine_agreement(results) == []
+    assert stage_compare.provisional_engine_agreement(results) == {"rows": [], "profiles": {}}

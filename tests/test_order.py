@@ -175,7 +175,7 @@ def test_an_ordered_run_is_exported_without_profiles_and_listed_in_the_catalog(t
     (series,) = cat["layering"].values()
     assert series["psi"][-1] > 0.8 > series["psi"][0] and len(series["t_ke"]) > 0
     # one engine only: no engine-agreement rows, and no error
-    assert stage_compare.committed_engine_agreement(tmp_path / "results") == {"rows": [], "cost": []}
+    assert stage_compare.committed_engine_agreement(tmp_path / "results") == {"rows": [], "cost": [], "profiles": {}}
 
 
 def test_a_run_without_snapshots_that_is_not_ordered_is_refused(tmp_path):

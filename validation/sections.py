@@ -61,7 +61,7 @@ def engine_agreement(results: dict[str, Any], out_dir: Path) -> tuple[str, str]:
     title = "DEM engines: YADE vs LAMMPS at steady state"
     if not rows:
         later = (" (a run still averaging is compared provisionally in \"DEM engines in the committed data set, "
-                 "level by level\")") if results.get("engine_agreement_provisional") else ""
+                 "level by level\")") if (results.get("engine_agreement_provisional") or {}).get("rows") else ""
         return title, _missing("no scenario has DEM profiles from both engines at this fidelity (e.g. YADE and "
                                "LAMMPS paper-level runs of en0.7-th26, exported with `harness dem-export`)" + later)
     body = ("<p>Difference of the two engines' core ν, u, T and base u_b, Q_b in units of the combined "
@@ -133,6 +133,7 @@ def engine_agreement_committed(results: dict[str, Any], out_dir: Path) -> tuple[
                    "passed its own steady-state test before averaging. z = Δ/σ, σ = (se_A² + se_B²)^½; agree: "
                    "|z| ≤ 3.</p>"
                    + report.table_html(rows, _cols(rows, ("level", "scenario", "quantity", "steady")))
+                   + _engine_profiles(out_dir, ea.get("profiles") or {})
                    + "<h3>Cost of the paired runs</h3><p><code>steps_per_s</code>: the run's total, over whatever "
                    "ran beside it on the machine; <code>avg_steps_per_s</code>: median over the run's averaging "
                    "segments (the steady flow) run with <code>ranks</code> threads (YADE) or MPI ranks (LAMMPS). "
@@ -142,12 +143,37 @@ def engine_agreement_committed(results: dict[str, Any], out_dir: Path) -> tuple[
                    + report.table_html(cost, _cols(cost, ("level", "scenario", "engine"))) + prov)
 
 
+#: How the report names the DEM engines.
+ENGINE_NAMES = {"lammps": "LAMMPS", "yade": "YADE"}
+
+
+def _engine_profiles(out_dir: Path, profiles: dict, suffix: str = "", labels: dict | None = None) -> str:
+    """One figure per (level, scenario) of two engines' w = 1 d profiles (symbols, ±1 s.e.)."""
+    html_ = ""
+    for (fid, sid), frames in sorted(profiles.items()):
+        (a, fa), *others = frames.items()
+        def name(e: str) -> str:
+            return f"{ENGINE_NAMES.get(e, e)} ({fid}){(labels or {}).get(e, '')}"
+
+        png = out_dir / "figures" / f"engine_profiles_{fid}_{sid}{suffix}.png"
+        figures.plot_profiles(png, f"{sid}, {fid} level: the two DEM engines (w = 1 d, eq. 17)", fa, {},
+                              dem_label=name(a), dem_others={name(e): f for e, f in others})
+        html_ += report.figure_html(png, f"{sid} at {fid} level: ν, T, u of both engines (±1 s.e.). Data: "
+                                    f"{png.with_suffix('.csv').name}.", out_dir)
+    return html_
+
+
 def _provisional_agreement(results: dict[str, Any], out_dir: Path) -> str:
     """The subsection of runs still averaging (resume bundle) against the other engine's entry."""
-    rows = results.get("engine_agreement_provisional") or []
+    pa = results.get("engine_agreement_provisional") or {}
+    rows = pa.get("rows") or []
     report.write_table(out_dir, "engine_agreement_provisional", rows)
     if not rows:
         return ""
+    running = {(r["level"], r["scenario"]): (r["engine_in_progress"], r["n_snapshots"]) for r in rows}
+    figs = "".join(_engine_profiles(out_dir, {k: v}, "_provisional",
+                                    {running[k][0]: f", in progress: {running[k][1]} snapshots"})
+                   for k, v in (pa.get("profiles") or {}).items() if k in running)
     return ("<h3>Provisional: a run still averaging against the committed other engine</h3><p>A run kept in the "
             "resume bundle (see \"Runs in progress\") compared with the finished entry of the other engine at the "
             "same level and scenario, from the partial averages of its window so far (<code>n_snapshots</code>, "
@@ -156,7 +182,7 @@ def _provisional_agreement(results: dict[str, Any], out_dir: Path) -> str:
             "is exported; until then it is no verdict. Data: "
             "<code>engine_agreement_provisional.csv</code>.</p>"
             + report.table_html(rows, _cols(rows, ("level", "scenario", "engine_in_progress", "n_snapshots",
-                                                   "t_averaged", "quantity", "steady"))))
+                                                   "t_averaged", "quantity", "steady"))) + figs)
 
 
 def energy_budget(results: dict[str, Any], out_dir: Path) -> tuple[str, str]:

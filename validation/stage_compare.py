@@ -51,7 +51,7 @@ def engine_agreement(dems: dict[str, dict[str, Any]]) -> dict[str, Any]:
 def committed_engine_agreement(results_root=None) -> dict[str, list[dict[str, Any]]]:
     """`engine_agreement` for every level and scenario of the committed data set with entries
     (and w = 1 profiles) from both engines: {"rows", "cost"}, each row with ``level`` and
-    ``scenario`` added."""
+    ``scenario`` added, and "profiles": {(level, scenario): {engine: w = 1 profile}}."""
     from . import dem_dataset
 
     root = dem_dataset.RESULTS_DIR if results_root is None else results_root
@@ -62,28 +62,31 @@ def committed_engine_agreement(results_root=None) -> dict[str, list[dict[str, An
             groups.setdefault((fid, sid), {})[eng] = {"profile": e.profiles["w1"], **e.status,
                                                       "ranks": e.provenance.get("engine_threads"),
                                                       "segments": e.provenance.get("segments")}
-    out: dict[str, list[dict[str, Any]]] = {"rows": [], "cost": []}
+    out: dict[str, Any] = {"rows": [], "cost": [], "profiles": {}}
     for (fid, sid), dems in sorted(groups.items()):
         if len(dems) == 2:
             ea = engine_agreement(dems)
-            for k in out:
+            for k in ("rows", "cost"):
                 out[k] += [{"level": fid, "scenario": sid, **r} for r in ea[k]]
+            out["profiles"][(fid, sid)] = {e: d["profile"] for e, d in sorted(dems.items())}
     return out
 
 
-def provisional_engine_agreement(results_root=None) -> list[dict[str, Any]]:
+def provisional_engine_agreement(results_root=None) -> dict[str, Any]:
     """`engine_agreement` rows of each run still averaging in the resume bundle against the
     committed entry of the other engine at the same level and scenario, from the run's partial
     averages so far (`dem_dataset.partial_profiles`: the same CG and estimator as a finished
     entry, over fewer snapshots). A run averaging has passed its steady-state test, so the pair
-    is steady if the committed entry is. Each row adds ``level``, ``scenario``, the running
-    ``engine_in_progress`` with its ``n_snapshots`` and ``t_averaged`` so far."""
+    is steady if the committed entry is. {"rows": each row adds ``level``, ``scenario``, the running
+    ``engine_in_progress`` with its ``n_snapshots`` and ``t_averaged`` so far; "profiles":
+    {(level, scenario): {engine: w = 1 profile}}}."""
     from harness.dem import agreement
 
     from . import dem_dataset
 
     root = dem_dataset.RESULTS_DIR if results_root is None else results_root
     rows: list[dict[str, Any]] = []
+    profiles: dict[tuple[str, str], dict[str, Any]] = {}
     for eng, sid, fid, run, st in dem_dataset.bundled_runs(root):
         others = [(o, e) for o in ("lammps", "yade") if o != eng
                   and (e := dem_dataset.load_entry(root, fid, o, sid)) is not None and "w1" in e.profiles]
@@ -100,7 +103,8 @@ def provisional_engine_agreement(results_root=None) -> list[dict[str, Any]]:
                      "n_snapshots": int(prof["w1"].attrs.get("n_snapshots", 0)),
                      "t_averaged": float(st["t"]) - float(st["t_avg0"]) if st.get("t_avg0") is not None else None}
             rows += [{**extra, **r, "steady": steady} for r in agreement.agreement_table(frames, heights)]
-    return rows
+            profiles[(fid, sid)] = dict(sorted(frames.items()))
+    return {"rows": rows, "profiles": profiles}
 
 
 #: Block length ((d/g)^½) of the kinetic-energy block means whose spread measures oscillation.

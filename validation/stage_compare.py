@@ -48,7 +48,7 @@ def engine_agreement(dems: dict[str, dict[str, Any]]) -> dict[str, Any]:
     return {"status": "ok", "rows": rows, "cost": agreement.cost_table(dict(dems)), "steady": steady}
 
 
-def committed_engine_agreement(results_root=None) -> dict[str, list[dict[str, Any]]]:
+def committed_engine_agreement(results_root=None) -> dict[str, Any]:
     """`engine_agreement` for every level and scenario of the committed data set with entries
     (and w = 1 profiles) from both engines: {"rows", "cost"}, each row with ``level`` and
     ``scenario`` added, and "profiles": {(level, scenario): {engine: w = 1 profile}}."""
@@ -97,12 +97,11 @@ def provisional_engine_agreement(results_root=None) -> dict[str, Any]:
             continue
         for other, e in others:
             frames = {eng: prof["w1"], other: e.profiles["w1"]}
-            heights = {k: compare.free_surface(f["z"].to_numpy(), f["nu"].to_numpy()) for k, f in frames.items()}
             steady = e.status.get("status") == "ok"
             extra = {"level": fid, "scenario": sid, "engine_in_progress": eng,
                      "n_snapshots": int(prof["w1"].attrs.get("n_snapshots", 0)),
                      "t_averaged": float(st["t"]) - float(st["t_avg0"]) if st.get("t_avg0") is not None else None}
-            rows += [{**extra, **r, "steady": steady} for r in agreement.agreement_table(frames, heights)]
+            rows += [{**extra, **r, "steady": steady} for r in agreement.agreement_table(frames)]
             profiles[(fid, sid)] = dict(sorted(frames.items()))
     return {"rows": rows, "profiles": profiles}
 

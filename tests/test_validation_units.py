@@ -266,6 +266,7 @@ def test_the_data_set_table_shows_the_core_every_comparison_uses(tmp_path):
     assert row["cg_nu_core"] == pytest.approx(0.55) and row["cg_T_core"] == pytest.approx(0.1)
     assert row["cg_u_core"] == pytest.approx(8.0) and row["cg_h"] == pytest.approx(19.9)
     assert row["cg_max_core_relse"] == pytest.approx(0.1)
+    assert row["cg_code"] == "test" and row["cg_current"] is False  # _fake_entry's code is not today's
 
 
 def test_legacy_quick_entries_stay_readable():

@@ -513,7 +513,8 @@ def catalog(results_root: str | Path = RESULTS_DIR) -> dict[str, Any]:
                          "nu_core": core.get("nu_core"), "T_core": core.get("T_core") if t_ok else None,
                          "u_core": core.get("u_core"),
                          "max_core_relse": core.get("max_core_relse") if t_ok else None, "psi_z": layer.get("psi"),
-                         "t_ordered": layer.get("t_ordered"), **_cg_core(e)})
+                         "t_ordered": layer.get("t_ordered"), **_cg_core(e), "cg_code": e.cg_code,
+                         "cg_current": e.cg_code == cg_code() if e.cg_code else None})
             series = _layering_series(e)
             if series is not None:
                 lay[f"{sid} {fid} {eng}" + ("" if name == "main" else f" ({name})")] = series

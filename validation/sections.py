@@ -95,7 +95,10 @@ def dem_data_set(results: dict[str, Any], out_dir: Path) -> tuple[str, str]:
             "ran (1 d slabs: the core gains or loses a whole slab as h crosses a slab centre, and T about the "
             "slab mean counts the shear inside a slab); <code>cg_*</code>: h and the core of the w = 1 d profile "
             "with the eq. 17 correction (<code>harness.dem.agreement</code>), what every comparison in this "
-            "report uses.</p>"
+            "report uses; <code>cg_code</code>: the hash of the coarse-graining code that made the entry's "
+            "profiles (<code>mixed:…</code> for partial averages made by different versions), "
+            "<code>cg_current</code>: whether that is today's code (an entry keeps the profiles it was "
+            "exported with: its snapshots are not kept).</p>"
             + report.table_html(rows, _cols(rows, ("set", "level", "engine", "scenario", "status")), "status"))
     running = cat.get("in_progress") or []
     report.write_table(out_dir, "dem_in_progress", running)

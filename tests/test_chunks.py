@@ -237,6 +237,19 @@ def test_an_export_of_chunks_from_an_earlier_cg_says_so(tmp_path):
     assert dem_dataset.combined_cg_code([c], False) == now
     assert json.loads((c.path / chunks.META).read_text())["cg_code"] == now
     old = SimpleNamespace(meta=lambda: {"cg_code": "0123456789abcdef"})
+    # the export records it: a chunk rewritten as if an older CG had made it
+    meta = json.loads((c.path / chunks.META).read_text())
+    (c.path / chunks.META).write_text(json.dumps(dict(meta, cg_code="0123456789abcdef")))
+    (run / "provenance.json").write_text(json.dumps({"scenario": "en0.7-th26", "engine": "yade",
+                                                     "fidelity": {"name": "paper"},
+                                                     "effective_scenario": {"sidewalls": False, "lz": 20.0}}))
+    (run / "status.json").write_text(json.dumps({"status": "ok"}))
+    for i in range(8):  # a new session: the chunk stands for its snapshots
+        (run / "snapshots" / f"snap_{i:06d}.npz").unlink()
+    dem_dataset.export_run(run, tmp_path / "results", log=lambda m: None)
+    e = dem_dataset.load_entry(tmp_path / "results", "paper", "yade", "en0.7-th26")
+    assert e.cg_code == "mixed:" + ",".join(sorted(["0123456789abcdef", now]))  # the report: "earlier CG version"
+    (c.path / chunks.META).write_text(json.dumps(meta))
     assert dem_dataset.combined_cg_code([old], False) == "0123456789abcdef"
     assert dem_dataset.combined_cg_code([old, c], True) == "mixed:" + ",".join(sorted(["0123456789abcdef", now]))
 
@@ -285,10 +298,11 @@ def test_a_run_still_averaging_is_compared_provisionally_with_the_other_engines_
     _bundle(results, same)
     got = stage_compare.provisional_engine_agreement(results)
     by = {r["quantity"]: r for r in got["rows"]}
-    assert set(got["profiles"][("paper", "en0.7-th26")]) == {"lammps", "yade"}
+    assert set(got["profiles"][("paper", "en0.7-th26", "yade")]) == {"lammps", "yade"}
     assert {"nu_core", "u_core", "T_core"} <= set(by)
     r = by["u_core"]
-    assert (r["engine_in_progress"], r["n_snapshots"], r["t_averaged"], r["steady"]) == ("yade", 24, 50.0, True)
+    assert (r["engine_in_progress"], r["n_snapshots"], r["steady"], r["cg_current"]) == ("yade", 24, True, True)
+    assert (r["t_first"], r["t_last"]) == (100.0, 146.0)  # snapshots every 2 from t = 100
     assert all(by[q]["agree"] for q in ("nu_core", "u_core", "T_core")), {q: by[q]["z"] for q in by}
 
     fast = _run_dir(tmp_path / "fast", 24, seed=2)
@@ -303,6 +317,15 @@ def test_a_run_still_averaging_is_compared_provisionally_with_the_other_engines_
     _bundle(results, fast)
     by = {r["quantity"]: r for r in stage_compare.provisional_engine_agreement(results)["rows"]}
     assert not by["u_core"]["agree"] and by["u_core"]["z"] < -3 and by["nu_core"]["agree"]
+
+    # a chunk ending before the state's snapshot index (the last few snapshots were not reduced):
+    # the comparison uses what the chunks hold and coarse-grains nothing
+    part = _run_dir(tmp_path / "part", 24, seed=2)
+    dem_dataset.reduce_to_chunk(part, upto=20, log=lambda m: None)
+    shutil.rmtree(results / dem_dataset.RESUME_DIR)
+    _bundle(results, part)
+    by = {r["quantity"]: r for r in stage_compare.provisional_engine_agreement(results)["rows"]}
+    assert by["u_core"]["n_snapshots"] == 20 and by["u_core"]["t_last"] == 138.0
 
     # no provisional rows for a run not averaging, nor without the other engine's entry
     shutil.rmtree(results / dem_dataset.RESUME_DIR)

@@ -401,7 +401,9 @@ def test_yz_mode_sidewall_band_virial():
 
 def test_yz_banded_sums_equal_dense_sums():
     """The tiled (8.5 w cut) evaluation used with sidewalls equals the dense products; at
-    w = 0.1 on a 0.05 d grid both axes are cut into tiles (z: 241 nodes, tiles of 34)."""
+    w = 0.1 on a 0.05 d grid both axes are cut into tiles (asserted on the grids of that case)."""
+    from harness.cg.kernels import Kernel2D
+
     rng = np.random.default_rng(12)
     n, box = 500, (6.0, 24.0, 12.0)
     pos = rng.uniform(0, 1, (n, 3)) * box
@@ -420,6 +422,8 @@ def test_yz_banded_sums_equal_dense_sums():
     for k in np.flatnonzero(wall)[:10]:
         rows.append((k, -1, [0.0, 1.0, 0.1], [pos[k, 0], 0.0, pos[k, 2]], [0, 0, 0]))
     s = make(pos, vel, box=box, periodic=(1, 0, 0), contacts=contacts(rows))
+    k = Kernel2D(s, np.linspace(1.0, 23.0, 441), np.linspace(0, 12, 241), 0.1)
+    assert len(k._tiles(k.y, k.imy, pos[:, 1], k.TILE_Y)) > 1 and len(k._tiles(k.z, k.imz, pos[:, 2], k.TILE_Z)) > 1
     for w, z in ((0.4, np.linspace(0, 12, 40)), (1.0, np.linspace(0, 12, 40)), (0.1, np.linspace(0, 12, 241))):
         a = coarse_grain_snapshot(s, CGSpec(axis="yz", w=w, correct_scale=True, wall_band=1.0), z)
         b = coarse_grain_snapshot(s, CGSpec(axis="yz", w=w, correct_scale=True, wall_band=1.0, method="direct"), z)

@@ -146,13 +146,20 @@ def coarse_grain_run(run_dir: str | Path, sidewalls: bool, lz: float) -> dict[st
     if not parts and not snaps:
         raise RuntimeError(f"no snapshots in {run_dir}")
     axis = "yz" if sidewalls else "z"
-    frames = [read_profiles(c.path) for c in parts]
-    for f in frames:  # the exact grid (a CSV keeps 8 digits of it)
-        for k, (lo, hi, n) in parts[0].meta()["grids"].items():
-            f[k]["z"] = np.linspace(lo, hi, int(n))
+    frames = _chunk_frames(parts)
     if snaps:
         frames.append(_coarse_grain(snaps, axis, lz, parts[0].meta()["grids"] if parts else None)[0])
     return {k: combine_frames([f[k] for f in frames]) for k in WIDTHS}
+
+
+def _chunk_frames(parts) -> list[dict[str, pd.DataFrame]]:
+    """The profiles of partial averages (`harness.dem.chunks`) on the exact grids of the window's
+    first one (a CSV keeps 8 digits of a grid)."""
+    frames = [read_profiles(c.path) for c in parts]
+    for f in frames:
+        for k, (lo, hi, n) in parts[0].meta()["grids"].items():
+            f[k]["z"] = np.linspace(lo, hi, int(n))
+    return frames
 
 
 def _coarse_grain(snaps: list[Path], axis: str, lz: float, grids: dict | None = None):
@@ -274,7 +281,9 @@ def combined_cg_code(parts, with_snapshots: bool) -> str:
     """The CG code of profiles combined from partial averages (each carries the code that made
     it) and, with ``with_snapshots``, snapshots coarse-grained now: that code when all agree, else
     ``mixed:`` and the sorted codes (so the report labels the entry as made by an earlier CG)."""
-    codes = {str(c.meta().get("cg_code")) for c in parts} | ({cg_code()} if with_snapshots or not parts else set())
+    codes = {str(c.meta().get("cg_code") or "unknown") for c in parts}
+    if with_snapshots or not parts:
+        codes.add(cg_code())
     return codes.pop() if len(codes) == 1 else "mixed:" + ",".join(sorted(codes))
 
 
@@ -485,16 +494,32 @@ def _slab_T_valid(core: dict, prov: dict) -> bool:
     return not walls or core.get("T_about") == T_ABOUT_SPANWISE_BINS
 
 
+def _cg_core(e: Entry) -> dict[str, float]:
+    """h and core ν, u, T of an entry's w = 1 d (eq. 17) profile (`harness.dem.agreement`: what
+    the comparisons use), with the worst relative s.e. of the three; {} without profiles."""
+    from harness.dem import agreement
+
+    if "w1" not in e.profiles:
+        return {}
+    q = agreement.profile_quantities(e.profiles["w1"])
+    core = ("nu_core", "u_core", "T_core")
+    rel = [r for v, se in (q[k] for k in core) if v and math.isfinite(r := se / abs(v))]
+    return {"cg_h": q["h"][0], **{f"cg_{k}": q[k][0] for k in core}, "cg_max_core_relse": max(rel) if rel else None}
+
+
 def catalog(results_root: str | Path = RESULTS_DIR) -> dict[str, Any]:
     """Every committed entry (and every variant's) as report rows, plus the layering series.
 
     Returns {"rows": [...], "layering": {label: {t, psi, t_ke, ke}}}: one row per entry with
     its set ("main" or the variant's name), level, engine, scenario, status, time to steady
-    state, time averaged, cost, core values with their relative s.e., and the last ψ_z check."""
+    state, time averaged, cost, the stopping rule's slab core values with their relative s.e., the
+    last ψ_z check, the core of the w = 1 d profile (``cg_*``, `_cg_core`) and the CG code that made
+    the profiles (``cg_code``, ``cg_current``: whether it is today's)."""
     results_root = Path(results_root)
     sets = [("main", results_root)] + [(p.name, p) for p in sorted((results_root / VARIANTS_DIR).glob("*"))
                                        if p.is_dir()]
     rows, lay = [], {}
+    today = cg_code()
     for name, root in sets:
         for fid, eng, sid in list_entries(root):
             e = load_entry(root, fid, eng, sid)
@@ -514,7 +539,7 @@ def catalog(results_root: str | Path = RESULTS_DIR) -> dict[str, Any]:
                          "u_core": core.get("u_core"),
                          "max_core_relse": core.get("max_core_relse") if t_ok else None, "psi_z": layer.get("psi"),
                          "t_ordered": layer.get("t_ordered"), **_cg_core(e), "cg_code": e.cg_code,
-                         "cg_current": e.cg_code == cg_code() if e.cg_code else None})
+                         "cg_current": e.cg_code == today if e.cg_code else None})
             series = _layering_series(e)
             if series is not None:
                 lay[f"{sid} {fid} {eng}" + ("" if name == "main" else f" ({name})")] = series
@@ -523,19 +548,6 @@ def catalog(results_root: str | Path = RESULTS_DIR) -> dict[str, Any]:
 
 #: Where `scripts/dem_resume_bundle` keeps runs still going when a session stops.
 RESUME_DIR = "dem_resume"
-
-
-def _cg_core(e: Entry) -> dict[str, float]:
-    """h and core ν, u, T of an entry's w = 1 d (eq. 17) profile (`harness.dem.agreement`: what
-    the comparisons use), with the worst relative s.e. of the three; {} without profiles."""
-    from harness.dem import agreement
-
-    if "w1" not in e.profiles:
-        return {}
-    q = agreement.profile_quantities(e.profiles["w1"])
-    rel = [se / abs(v) for v, se in (q[k] for k in ("nu_core", "u_core", "T_core")) if v]
-    return {"cg_h": q["h"][0], **{f"cg_{k}": q[k][0] for k in ("nu_core", "u_core", "T_core")},
-            "cg_max_core_relse": max(rel) if rel else math.nan}
 
 
 def bundled_runs(results_root: str | Path = RESULTS_DIR) -> list[tuple[str, str, str, Path, dict[str, Any]]]:
@@ -574,9 +586,12 @@ def in_progress(results_root: str | Path = RESULTS_DIR) -> list[dict[str, Any]]:
 
 
 def partial_profiles(run_dir: str | Path, state: dict[str, Any]) -> dict[str, pd.DataFrame] | None:
-    """CG profiles (`WIDTHS`) of a run still averaging, from the partial averages of its window
-    kept so far (`harness.dem.chunks`; a bundled run keeps no snapshots), or None when it is not
-    averaging or has no partial average yet. ``attrs["n_snapshots"]`` says how much they hold."""
+    """CG profiles (`WIDTHS`) of a run still averaging, combined from the partial averages of its
+    window kept so far (`harness.dem.chunks`; a bundled run keeps no snapshots, and no snapshot is
+    coarse-grained here), or None when it is not averaging or keeps no partial average from the
+    window's start. ``attrs``: ``n_snapshots``, ``t_first``, ``t_last`` of what they hold and
+    ``cg_code`` (`combined_cg_code`)."""
+    from harness.cg.combine import combine_frames
     from harness.dem import chunks
 
     run_dir = Path(run_dir)
@@ -585,8 +600,11 @@ def partial_profiles(run_dir: str | Path, state: dict[str, Any]) -> dict[str, pd
     parts = chunks.contiguous(run_dir, chunks.window_start(state, run_dir), state.get("snapshot_index", 0))
     if not parts:
         return None
-    sc = _scene_of(run_dir)
-    return coarse_grain_run(run_dir, sc["sidewalls"], sc["lz"])
+    frames = _chunk_frames(parts)
+    out = {k: combine_frames([f[k] for f in frames]) for k in WIDTHS}
+    for f in out.values():
+        f.attrs["cg_code"] = combined_cg_code(parts, False)
+    return out
 
 
 def _layering_series(e: Entry) -> dict[str, Any] | None:

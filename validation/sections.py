@@ -151,16 +151,16 @@ ENGINE_NAMES = {"lammps": "LAMMPS", "yade": "YADE"}
 
 
 def _engine_profiles(out_dir: Path, profiles: dict, suffix: str = "", labels: dict | None = None) -> str:
-    """One figure per (level, scenario) of two engines' w = 1 d profiles (symbols, ±1 s.e.)."""
+    """One figure per pair {key: {engine: w = 1 d profile}} of two engines' profiles (symbols,
+    ±1 s.e.); a key is (level, scenario) or (level, scenario, engine in progress)."""
     html_ = ""
-    for (fid, sid), frames in sorted(profiles.items()):
+    for key, frames in sorted(profiles.items()):
+        fid, sid = key[:2]
+        names = {e: f"{ENGINE_NAMES.get(e, e)} ({fid}){(labels or {}).get(e, '')}" for e in frames}
         (a, fa), *others = frames.items()
-        def name(e: str) -> str:
-            return f"{ENGINE_NAMES.get(e, e)} ({fid}){(labels or {}).get(e, '')}"
-
         png = out_dir / "figures" / f"engine_profiles_{fid}_{sid}{suffix}.png"
         figures.plot_profiles(png, f"{sid}, {fid} level: the two DEM engines (w = 1 d, eq. 17)", fa, {},
-                              dem_label=name(a), dem_others={name(e): f for e, f in others})
+                              dem_label=names[a], dem_others={names[e]: f for e, f in others})
         html_ += report.figure_html(png, f"{sid} at {fid} level: ν, T, u of both engines (±1 s.e.). Data: "
                                     f"{png.with_suffix('.csv').name}.", out_dir)
     return html_
@@ -168,24 +168,26 @@ def _engine_profiles(out_dir: Path, profiles: dict, suffix: str = "", labels: di
 
 def _provisional_agreement(results: dict[str, Any], out_dir: Path) -> str:
     """The subsection of runs still averaging (resume bundle) against the other engine's entry."""
+    title = "<h3>Provisional: a run still averaging against the committed other engine</h3>"
     pa = results.get("engine_agreement_provisional") or {}
+    if pa.get("status") == "failed":
+        return title + _missing(f"the provisional comparison failed: {pa.get('message')}")
     rows = pa.get("rows") or []
     report.write_table(out_dir, "engine_agreement_provisional", rows)
     if not rows:
         return ""
-    running = {(r["level"], r["scenario"]): (r["engine_in_progress"], r["n_snapshots"]) for r in rows}
-    figs = "".join(_engine_profiles(out_dir, {k: v}, "_provisional",
-                                    {running[k][0]: f", in progress: {running[k][1]} snapshots"})
-                   for k, v in (pa.get("profiles") or {}).items() if k in running)
-    return ("<h3>Provisional: a run still averaging against the committed other engine</h3><p>A run kept in the "
-            "resume bundle (see \"Runs in progress\") compared with the finished entry of the other engine at the "
-            "same level and scenario, from the partial averages of its window so far (<code>n_snapshots</code>, "
-            "<code>t_averaged</code>): the same coarse-graining and estimators as the table above, with the "
-            "larger standard errors of a shorter average. It becomes the table above when the run finishes and "
-            "is exported; until then it is no verdict. Data: "
+    figs = "".join(_engine_profiles(out_dir, {key: frames}, f"_provisional_{key[2]}",
+                                    {key[2]: f", in progress: {frames[key[2]].attrs.get('n_snapshots')} snapshots"})
+                   for key, frames in (pa.get("profiles") or {}).items())
+    return (title + "<p>A run kept in the resume bundle (see \"Runs in progress\") compared with the finished "
+            "entry of the other engine at the same level and scenario, from the partial averages it keeps so far "
+            "(<code>n_snapshots</code> from <code>t_first</code> to <code>t_last</code>; <code>cg_code</code>: "
+            "the CG code that made them, <code>mixed:…</code> when parts were made by different versions): the "
+            "same regions and estimators as a finished pair, with the larger standard errors of a shorter "
+            "average. It is no verdict until the run finishes and is exported. Data: "
             "<code>engine_agreement_provisional.csv</code>.</p>"
             + report.table_html(rows, _cols(rows, ("level", "scenario", "engine_in_progress", "n_snapshots",
-                                                   "t_averaged", "quantity", "steady"))) + figs)
+                                                   "t_first", "t_last", "quantity", "steady"))) + figs)
 
 
 def energy_budget(results: dict[str, Any], out_dir: Path) -> tuple[str, str]:

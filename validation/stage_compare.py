@@ -74,35 +74,37 @@ def committed_engine_agreement(results_root=None) -> dict[str, Any]:
 
 def provisional_engine_agreement(results_root=None) -> dict[str, Any]:
     """`engine_agreement` rows of each run still averaging in the resume bundle against the
-    committed entry of the other engine at the same level and scenario, from the run's partial
-    averages so far (`dem_dataset.partial_profiles`: the same CG and estimator as a finished
-    entry, over fewer snapshots). A run averaging has passed its steady-state test, so the pair
-    is steady if the committed entry is. {"rows": each row adds ``level``, ``scenario``, the running
-    ``engine_in_progress`` with its ``n_snapshots`` and ``t_averaged`` so far; "profiles":
-    {(level, scenario): {engine: w = 1 profile}}}."""
+    committed entry of the other engine at the same level and scenario, from the partial averages
+    the run keeps so far (`dem_dataset.partial_profiles`: the same regions and estimators as a
+    finished entry, over fewer snapshots). A run averaging has passed its steady-state test, so the
+    pair is steady if the committed entry is. {"rows": each row adds ``level``, ``scenario``, the
+    running ``engine_in_progress`` with the ``n_snapshots``, ``t_first``, ``t_last`` its partial
+    averages hold and their ``cg_code`` (``cg_current``: today's CG code); "profiles":
+    {(level, scenario, engine in progress): {engine: w = 1 profile}}}."""
     from harness.dem import agreement
 
     from . import dem_dataset
 
     root = dem_dataset.RESULTS_DIR if results_root is None else results_root
+    today = dem_dataset.cg_code()
     rows: list[dict[str, Any]] = []
-    profiles: dict[tuple[str, str], dict[str, Any]] = {}
+    profiles: dict[tuple[str, str, str], dict[str, Any]] = {}
     for eng, sid, fid, run, st in dem_dataset.bundled_runs(root):
-        others = [(o, e) for o in ("lammps", "yade") if o != eng
-                  and (e := dem_dataset.load_entry(root, fid, o, sid)) is not None and "w1" in e.profiles]
-        if not others:
+        other = "yade" if eng == "lammps" else "lammps"
+        e = dem_dataset.load_entry(root, fid, other, sid)
+        if e is None or "w1" not in e.profiles:
             continue
         prof = dem_dataset.partial_profiles(run, st)
         if prof is None:
             continue
-        for other, e in others:
-            frames = {eng: prof["w1"], other: e.profiles["w1"]}
-            steady = e.status.get("status") == "ok"
-            extra = {"level": fid, "scenario": sid, "engine_in_progress": eng,
-                     "n_snapshots": int(prof["w1"].attrs.get("n_snapshots", 0)),
-                     "t_averaged": float(st["t"]) - float(st["t_avg0"]) if st.get("t_avg0") is not None else None}
-            rows += [{**extra, **r, "steady": steady} for r in agreement.agreement_table(frames)]
-            profiles[(fid, sid)] = dict(sorted(frames.items()))
+        frames = {eng: prof["w1"], other: e.profiles["w1"]}
+        a = prof["w1"].attrs
+        extra = {"level": fid, "scenario": sid, "engine_in_progress": eng, "n_snapshots": int(a.get("n_snapshots", 0)),
+                 "t_first": a.get("t_first"), "t_last": a.get("t_last"), "cg_code": a.get("cg_code"),
+                 "cg_current": a.get("cg_code") == today}
+        steady = e.status.get("status") == "ok"
+        rows += [{**extra, **r, "steady": steady} for r in agreement.agreement_table(frames)]
+        profiles[(fid, sid, eng)] = dict(sorted(frames.items()))
     return {"rows": rows, "profiles": profiles}
 
 

@@ -305,9 +305,10 @@ class Kernel2D(_KernelBase):
     Separable: sum_i f_i a(y - y_i) b(z - z_i) is a matrix product per tile. With ``banded`` the
     grid is cut into tiles of :attr:`TILE_Y` x :attr:`TILE_Z` nodes along each non-periodic,
     increasing axis (y between sidewalls; z), and a tile takes only the sources within 8.5 w of it
-    (phi(8.5 w) / phi(0) = 2e-16: the same double-precision exactness as the rest); an axis of
-    fewer than three tiles stays whole. Small tiles: a source's work is ~ (tile + 2 x 8.5 w / node
-    spacing) per axis, so the z tiles cut the w = 0.1 export of a sidewall run ~6x (benchmarks/bench_cg.py).
+    (phi(8.5 w) / phi(0) = 2e-16, its derivative's tail ~3e-15 of the derivative's peak: the same
+    double-precision exactness as the rest); an axis of fewer than 3 x its tile size nodes stays
+    whole. Small tiles because a source's work per axis is ~ tile + 2 x 8.5 w / node spacing nodes
+    (measured: `benchmarks/bench_cg.py`, rows ``yz_export``).
     """
 
     TILE_Y = 12
@@ -350,8 +351,9 @@ class Kernel2D(_KernelBase):
             py, dpy = _phi(self.y[j0:j1], ysel, self.w, self.imy, deriv=need_dy)
             for k0, k1, sub in self._tiles(self.z, self.imz, zsel, self.TILE_Z):
                 pz, dpz = _phi(self.z[k0:k1], zsel[sub], self.w, self.imz, deriv=need_dz)
+                ays = {False: py[:, sub], True: dpy[:, sub] if need_dy else None}
                 for t, (dy, dz, _c) in enumerate(terms):
-                    ay, az = (dpy if dy else py)[:, sub], (dpz if dz else pz)
+                    ay, az = ays[dy], (dpz if dz else pz)
                     cs = csel[t][sub]
                     for c in range(cs.shape[1]):
                         out[t][c, j0:j1, k0:k1] += (ay * cs[:, c]) @ az.T

@@ -191,6 +191,9 @@ def test_the_report_lists_bundled_runs_with_what_their_window_kept(tmp_path):
     assert (row["engine"], row["scenario"], row["level"], row["phase"]) == ("yade", "en0.7-th26", "paper", "average")
     assert row["t_averaged"] == 16.0 and row["t_flow"] == 110.0
     assert row["window_snapshots"] == 8 and row["kept_as_chunks"] == 6 and row["max_core_relse"] == 0.03
+    from harness.dem import fidelity
+
+    assert (row["avg_t_max"], row["avg_tol"]) == (fidelity.get("paper").avg_t_max, fidelity.get("paper").avg_tol)
 
 
 def test_the_resume_bundle_keeps_an_averaging_run_as_state_checkpoint_and_chunk(tmp_path):

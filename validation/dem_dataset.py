@@ -566,7 +566,9 @@ def bundled_runs(results_root: str | Path = RESULTS_DIR) -> list[tuple[str, str,
 def in_progress(results_root: str | Path = RESULTS_DIR) -> list[dict[str, Any]]:
     """Runs kept in the resume bundle (not finished yet), one row each, from their saved state:
     phase, time, time since tilt and averaged so far, the averaging window's snapshots and how
-    many of them are kept as partial averages, cost so far, and the core's worst relative s.e."""
+    many of them are kept as partial averages, cost so far, the core's worst relative s.e., and
+    the level's averaging cap and tolerance (``avg_t_max``, ``avg_tol``: averaging stops at the
+    first of the two)."""
     from harness.dem import chunks
 
     rows = []
@@ -581,8 +583,19 @@ def in_progress(results_root: str | Path = RESULTS_DIR) -> list[dict[str, Any]]:
                      "kept_as_chunks": sum(c.n for c in chunks.contiguous(run, i0, st.get("snapshot_index", 0)))
                      if avg else None,
                      "averaging_restarts": len(st.get("avg_restarts", [])), "steps": st.get("steps"),
-                     "wall_s": st.get("wall_s"), "max_core_relse": (st.get("core") or {}).get("max_core_relse")})
+                     "wall_s": st.get("wall_s"), "max_core_relse": (st.get("core") or {}).get("max_core_relse"),
+                     "avg_t_max": _avg_cap(fid), "avg_tol": _avg_cap(fid, "avg_tol")})
     return rows
+
+
+def _avg_cap(level: str, field: str = "avg_t_max") -> float | None:
+    """The averaging cap (or tolerance) of a fidelity level, None for an unknown level."""
+    from harness.dem import fidelity
+
+    try:
+        return float(getattr(fidelity.get(level), field))
+    except (KeyError, ValueError):
+        return None
 
 
 def partial_profiles(run_dir: str | Path, state: dict[str, Any]) -> dict[str, pd.DataFrame] | None:

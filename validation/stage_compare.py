@@ -42,9 +42,8 @@ def engine_agreement(dems: dict[str, dict[str, Any]]) -> dict[str, Any]:
     frames = {e: d["profile"] for e, d in dems.items() if d.get("profile") is not None}
     if len(frames) != 2:
         return {"status": "not_run", "message": "both engines need a DEM profile", "rows": []}
-    heights = {e: compare.free_surface(f["z"].to_numpy(), f["nu"].to_numpy()) for e, f in frames.items()}
     steady = all(d.get("status") == "ok" for d in dems.values())
-    rows = [{**r, "steady": steady} for r in agreement.agreement_table(frames, heights)]
+    rows = [{**r, "steady": steady} for r in agreement.agreement_table(frames)]
     return {"status": "ok", "rows": rows, "cost": agreement.cost_table(dict(dems)), "steady": steady}
 
 

@@ -67,10 +67,8 @@ def agreement_table(frames: dict, heights: dict | None = None, n_sigma: float = 
     ``heights``: {engine: flow height h}; by default each frame's `regions.free_surface`."""
     if len(frames) != 2:
         raise ValueError(f"agreement_table compares exactly two engines; got {sorted(frames)}")
-    if heights is None:
-        heights = {e: free_surface(np.asarray(f["z"], float), np.asarray(f["nu"], float)) for e, f in frames.items()}
     a, b = sorted(frames)
-    qa, qb = profile_quantities(frames[a], heights[a]), profile_quantities(frames[b], heights[b])
+    qa, qb = (profile_quantities(frames[e], (heights or {}).get(e)) for e in (a, b))
     rows = []
     for name in [q for q, _ in QUANTITIES] + ["h"]:
         (va, sa), (vb, sb) = qa[name], qb[name]

@@ -602,6 +602,7 @@ if __name__ == "__main__":  # print the scenario-matrix table of docs/bad_input.
 @pytest.mark.parametrize("argv, says", [
     (["--engine", "lammps", "--from-engine", "lammps"], "own engine"),
     (["--from-dir", "x", "--from-scenario", "en0.5-th26"], "cannot be combined"),
+    (["--segment-t", "0"], "--segment-t must be > 0"),
 ])
 def test_contradictory_start_options_are_refused_before_anything_runs(tmp_path, capsys, argv, says):
     from harness import cli
@@ -609,3 +610,11 @@ def test_contradictory_start_options_are_refused_before_anything_runs(tmp_path, 
     rc = cli.main(["run", "en0.7-th26", "--fidelity", "smoke", "--root", str(tmp_path / "runs"), *argv])
     assert rc == 2 and says in capsys.readouterr().err
     assert not (tmp_path / "runs").exists()
+
+
+def test_dem_finish_of_a_directory_without_a_run_names_it(tmp_path, capsys):
+    from harness import cli
+
+    rc = cli.main(["dem-finish", str(tmp_path)])
+    assert rc == 2 and f"run_dir: {tmp_path} holds no run" in capsys.readouterr().err
+    assert list(tmp_path.iterdir()) == []  # nothing written where there is no run

@@ -337,3 +337,22 @@ def test_a_run_still_averaging_is_compared_provisionally_with_the_other_engines_
     shutil.rmtree(results / dem_dataset.RESUME_DIR)
     _bundle(results, fast, engine="lammps")
     assert stage_compare.provisional_engine_agreement(results) == {"rows": [], "profiles": {}}
+
+
+def test_the_report_drops_figures_of_a_pair_that_is_no_longer_provisional(tmp_path):
+    """Once a run is exported its pair is committed: a provisional figure left by an earlier report
+    would show the same comparison twice. The report keeps the figures of pairs still in progress
+    and every other figure."""
+    from validation import sections
+
+    fig = tmp_path / "figures"
+    fig.mkdir()
+    stale = [fig / f"engine_profiles_paper_en0.7-th26_provisional_yade.{x}" for x in ("png", "csv")]
+    other = [fig / "engine_profiles_paper_en0.7-th26.png", fig / "engine_profiles_paper_en0.5-th24_provisional_lammps.png"]
+    for f in stale + other:
+        f.write_text("x")
+    keep = {("paper", "en0.5-th24", "lammps"): {}}
+    sections._drop_stale_provisional(tmp_path, keep)
+    assert [f.exists() for f in stale] == [False, False] and all(f.exists() for f in other)
+    sections._provisional_agreement({"engine_agreement_provisional": {"rows": [], "profiles": {}}}, tmp_path)
+    assert other[0].exists() and not other[1].exists()

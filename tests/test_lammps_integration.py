@@ -354,3 +354,38 @@ def test_a_committed_entry_continues_the_same_trajectory_as_its_run(tmp_path):
 
 def src_t(entry):
     return json.loads((entry / "provenance.json").read_text())["t_end"]
+
+
+@lammps
+def test_a_finish_request_waits_for_the_steady_test_then_ends_the_averaging(tmp_path, monkeypatch):
+    """`harness dem-finish` during a run: asked while the flow is still tested for steadiness, the
+    request waits (a flow is never cut short), then ends the averaging at the first segment boundary
+    past the level's minimum instead of at its cap: status ok, the message and the provenance say so.
+    The tolerance 1e-6 is out of any run's reach, so without the request this run would average to
+    its cap of 40 (d/g)^1/2; segments of 2 make the minimum (2) one averaging segment."""
+    from harness.dem import fidelity as fid_mod, steady
+    from harness.dem.lammps import LammpsEngine
+    from harness.dem.lifecycle import request_finish, run_scenario
+
+    said = []
+
+    class Operator(LammpsEngine):  # asks once, after the first flowing segment has begun
+        def run_segment(self, script, ctl, rdir, *a, **k):
+            res = super().run_segment(script, ctl, rdir, *a, **k)
+            if not said and ctl.get("theta_deg") and "snapshot_dir" not in ctl:
+                said.append(request_finish(rdir, "session ends"))
+            return res
+
+    # The smoke flow still accelerates (no run this short is steady): the steady test is taken as passed
+    # here, since the claim is the lifecycle's handling of the request, not the flow's steadiness.
+    real = steady.steady_verdict
+    monkeypatch.setattr(steady, "steady_verdict", lambda *a, **k: replace(real(*a, **k), steady=True))
+    fid = fid_mod.get("smoke").with_(avg_t_min=2.0, avg_t_max=40.0, avg_tol=1e-6, segment_t=2.0)
+    r = run_scenario("en0.5-th26", fid, root=tmp_path, resume=False, engine=Operator(), progress=False)
+    assert "waits" in said[0]
+    assert r.status == "ok" and r.t_steady is not None, r.message
+    assert r.t_averaged == pytest.approx(2.0, abs=0.01)  # one averaging segment, not the cap of 40
+    assert "averaging ended on request: session ends after 2 of its cap 40" in r.message
+    prov = json.loads((Path(r.result_dir) / "provenance.json").read_text())
+    assert prov["finish_request"]["reason"] == "session ends" and prov["status"] == "ok"
+    assert request_finish(r.result_dir).endswith("already finished; nothing to end")

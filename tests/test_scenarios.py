@@ -195,6 +195,18 @@ def test_sidewall_width_never_shrunk():
         assert fid_mod.get(name).apply(s).ly == 66.0
 
 
+@pytest.mark.parametrize("seg, ok", [(2.0, True), (10.0, True), (1.0, False), (3.0, False)])
+def test_a_segment_is_a_whole_number_of_snapshot_intervals(seg, ok):
+    """The engine scripts count snapshots within a segment (paper: one every 2 (d/g)^1/2): a shorter
+    segment would write none, one of 3 would write one per segment, 3 apart instead of 2."""
+    paper = fid_mod.get("paper")
+    if ok:
+        assert paper.with_(segment_t=seg).segment_t == seg
+    else:
+        with pytest.raises(ValueError, match="segment_t must be a whole multiple of snapshot_dt"):
+            paper.with_(segment_t=seg)
+
+
 def test_cli_lists_scenarios_as_json(capsys):
     from harness.cli import main
 

@@ -166,6 +166,15 @@ def _engine_profiles(out_dir: Path, profiles: dict, suffix: str = "", labels: di
     return html_
 
 
+def _drop_stale_provisional(out_dir: Path, profiles: dict) -> None:
+    """Remove the figures (png and csv) of provisional pairs that are no longer in progress: once a run
+    is exported its pair is a committed one, and a figure left from an earlier report would show it twice."""
+    keep = {f"engine_profiles_{fid}_{sid}_provisional_{eng}" for fid, sid, eng in profiles}
+    for f in (out_dir / "figures").glob("engine_profiles_*_provisional_*"):
+        if f.stem not in keep:
+            f.unlink()
+
+
 def _provisional_agreement(results: dict[str, Any], out_dir: Path) -> str:
     """The subsection of runs still averaging (resume bundle) against the other engine's entry."""
     title = "<h3>Provisional: a run still averaging against the committed other engine</h3>"
@@ -174,6 +183,7 @@ def _provisional_agreement(results: dict[str, Any], out_dir: Path) -> str:
         return title + _missing(f"the provisional comparison failed: {pa.get('message')}")
     rows = pa.get("rows") or []
     report.write_table(out_dir, "engine_agreement_provisional", rows)
+    _drop_stale_provisional(out_dir, pa.get("profiles") or {})
     if not rows:
         return ""
     figs = "".join(_engine_profiles(out_dir, {key: frames}, f"_provisional_{key[2]}",

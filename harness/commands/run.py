@@ -53,6 +53,11 @@ def register(sub) -> None:
                    help="start from that engine's end state (same scenario and fidelity unless --from-scenario or "
                    "--from-fidelity say otherwise): its particles are exported and imported, the contacts start "
                    "afresh (e.g. YADE from a LAMMPS steady state, for the engine agreement at steady state)")
+    p.add_argument("--segment-t", type=float, default=None, metavar="T",
+                   help="length of each engine segment in (d/g)^1/2 (default: the level's, paper 10): a segment "
+                   "starts from the last checkpoint and ends with a new one, the steady-state test and the "
+                   "averaging's stopping rule run between segments. A lifecycle setting (recorded in the "
+                   "provenance's fidelity), not the physics: a resumed run continues with either length")
     p.add_argument("--quiet", action="store_true", help="no progress lines")
     p.add_argument("--json", action="store_true", help="end with the JSON result(s)")
     p.set_defaults(func=run)
@@ -73,6 +78,11 @@ def run(args: argparse.Namespace) -> int:
     if args.from_engine == args.engine and not (args.from_dir or args.from_scenario or args.from_fidelity):
         raise ValueError(f"--from-engine {args.from_engine} is this run's own engine: name another engine, or "
                          "the start with --from-scenario, --from-fidelity or --from-dir")
+    fidelity = args.fidelity
+    if args.segment_t is not None:
+        if not args.segment_t > 0:
+            raise ValueError(f"--segment-t must be > 0 (d/g)^1/2; got {args.segment_t}")
+        fidelity = fid_mod.get(args.fidelity).with_(segment_t=args.segment_t)
     eng = make_engine(args.engine, args.ranks)
     if not eng.available():
         print(f"harness run: error: {eng.install_hint}", file=sys.stderr)
@@ -91,7 +101,7 @@ def run(args: argparse.Namespace) -> int:
             start = (args.from_scenario, args.fidelity)
         elif args.from_engine:
             start = (s.id, args.fidelity)
-        tasks.append(RunTask(s, args.fidelity, root=args.root, resume=not args.no_resume, timeout_s=args.timeout,
+        tasks.append(RunTask(s, fidelity, root=args.root, resume=not args.no_resume, timeout_s=args.timeout,
                              start_from=start, progress=not args.quiet and len(scs) == 1 and not args.scheduler,
                              engine=args.engine, ranks=args.ranks,
                              start_engine=args.from_engine if args.from_engine != args.engine else None))

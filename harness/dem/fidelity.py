@@ -48,6 +48,12 @@ class Fidelity:
             raise ValueError(f"fidelity {self.name}: steady_tol and avg_tol must be in (0, 1)")
         if self.snapshot_dt < self.log_dt:
             raise ValueError(f"fidelity {self.name}: snapshot_dt must be >= log_dt")
+        # The engine scripts count snapshots within a segment: a segment shorter than snapshot_dt
+        # would write none, one not a whole multiple would space them unevenly across its ends.
+        r = self.segment_t / self.snapshot_dt
+        if round(r) < 1 or abs(r - round(r)) > 1e-9 * r:
+            raise ValueError(f"fidelity {self.name}: segment_t must be a whole multiple of snapshot_dt "
+                             f"({self.snapshot_dt:g} (d/g)^1/2); got {self.segment_t:g}")
         if self.steady_window > self.flow_t_max:
             raise ValueError(f"fidelity {self.name}: steady_window must be <= flow_t_max")
 

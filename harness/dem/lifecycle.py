@@ -89,6 +89,9 @@ _clean = json_clean
 #: The run's effective scene (`Scenario.to_dict`), written when it starts: what a partial
 #: average of a run still going (`harness.dem.chunks`) is coarse-grained with.
 SCENE_FILE = "scene.json"
+#: An operator's request to end the averaging (`request_finish`): honoured at the next segment boundary
+#: once the flow passed its steady test and averaged the level's minimum ``avg_t_min``.
+FINISH_FILE = "finish_request.json"
 
 
 def result_dir(scenario_id: str, fidelity: str, root: str | os.PathLike, engine: str) -> Path:
@@ -130,6 +133,37 @@ def code_version() -> str:
 
     rev = git_revision()
     return f"{__version__}+{rev}" if rev else __version__
+
+
+def read_finish_request(run_dir: str | os.PathLike) -> dict | None:
+    """The pending `request_finish` of a run directory, or None."""
+    try:
+        d = json.loads((Path(run_dir) / FINISH_FILE).read_text())
+    except (OSError, ValueError):
+        return None
+    return d if isinstance(d, dict) else None
+
+
+def request_finish(run_dir: str | os.PathLike, reason: str = "") -> str:
+    """Ask the run in ``run_dir`` to end its averaging with what it has reached (an operator's choice,
+    e.g. before the machine stops; the tolerance and cap of the level are not changed): a running
+    run ends at its next segment boundary, a stopped one when it is run again (without a segment, if
+    it may stop already). Returns what will happen, from the run's state. Raises ValueError for a
+    directory that holds no run."""
+    d = Path(run_dir)
+    try:
+        st = json.loads((d / "state.json").read_text())
+    except (OSError, ValueError):
+        raise ValueError(f"run_dir: {d} holds no run (no readable state.json)") from None
+    if st.get("phase") == "done":
+        return f"{d}: the run has already finished; nothing to end"
+    atomic_write_json(d / FINISH_FILE, {"requested": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
+                                        "reason": reason, "t_at_request": st.get("t")})
+    if st.get("phase") != "average":
+        return (f"{d}: phase {st.get('phase')}: the request waits until the flow has passed its steady test "
+                "and averaged the level's minimum time")
+    return f"{d}: averaging ends at the next segment boundary once the level's minimum averaging has run " \
+           f"(averaged so far: {st['t'] - st['t_avg0']:.4g} (d/g)^1/2)"
 
 
 class _Progress:
@@ -242,7 +276,7 @@ class _Run:
     def clean_dir(self) -> None:
         for sub in (self.ckdir, self.segdir, self.snapdir):
             shutil.rmtree(sub, ignore_errors=True)
-        for f in ("state.json", "energy.csv", "status.json", "provenance.json"):
+        for f in ("state.json", "energy.csv", "status.json", "provenance.json", FINISH_FILE):
             (self.dir / f).unlink(missing_ok=True)
 
     def load_state(self) -> dict:
@@ -482,6 +516,9 @@ class _Run:
         self.script_sha = self.engine.write_script(script, self.eff, self.fid.name, self.contact)
         self.save_state(st)
         while st["phase"] != "done":
+            if self.end_on_request(st):
+                self.save_state(st)
+                break
             rem = self.remaining_timeout()
             if rem is not None and rem <= 0:
                 return self.finish(st, "failed", "timeout: the run stopped at its wall-clock limit; "
@@ -567,6 +604,27 @@ class _Run:
                               f"averaging stopped at "
                               f"the time cap {fid.avg_t_max:g} with max relative SE "
                               f"{stats.get('max_core_relse', math.inf):.3g} > {fid.avg_tol:g}")
+
+    def end_on_request(self, st: dict) -> bool:
+        """End the averaging now, as ``ok``, when `request_finish` asked for it and the run may stop: the
+        flow passed its steady test and averaged at least ``avg_t_min``. The message says it ended on
+        request and what it reached (max core relative s.e. against the level's tolerance); the request
+        is kept in the provenance. Otherwise the request waits (a flow not yet steady is never cut short)."""
+        req = read_finish_request(self.dir)
+        if req is None or st["phase"] != "average" or not (st.get("verdict") or {}).get("steady"):
+            return False
+        fid = self.fid
+        ta = st["t"] - st["t_avg0"]
+        if ta < fid.avg_t_min - self.t_eps:
+            return False
+        stats = st.get("core") or self.core_stats(st)
+        st["core"] = stats
+        why = f": {req['reason']}" if req.get("reason") else ""
+        st.update(phase="done", final_status="ok", finish_request=req,
+                  final_message=f"steady after {st['t_steady']:.3g} (d/g)^1/2 ({st['verdict']['reason']}); "
+                  f"averaging ended on request{why} after {ta:.4g} of its cap {fid.avg_t_max:g} (d/g)^1/2, with max "
+                  f"relative SE {stats.get('max_core_relse', math.inf):.3g} (tolerance {fid.avg_tol:g})")
+        return True
 
     def check_order(self, st: dict, ctl: dict) -> bool:
         """Record the layering of the segment's end state; end the run as ``ordered`` (and return
@@ -666,6 +724,7 @@ class _Run:
             "segments": self.segments_with_threads(st), "resumes": st.get("resumes", 0), "avg_restarts": st.get("avg_restarts", []), "segment_retries": st.get("retries", []),
             "recovered_from_corrupt": st.get("recovered", []), "start_from": st.get("start_from"),
             "status": status, "message": message, "failure": failure,
+            "finish_request": st.get("finish_request"),
             "host": platform.node(), "python": sys.version.split()[0],
             "written": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
         }

@@ -92,3 +92,35 @@ def test_slab_statistics_say_what_the_sidewall_temperature_is_about(tmp_path):
     old.pop("T_about")  # a chunk written before the field existed
     both = profiles.combine([old, profiles.slab_stats(paths[2:])])
     assert both["T_about"].startswith("mixed")
+
+
+def test_slab_statistics_read_each_file_once_and_again_when_it_changes(tmp_path, monkeypatch):
+    """The stopping rule reads the whole window after every segment: a file already read is not
+    loaded again, the statistics are those of the files as they are now (a rewritten file, here
+    with every flowing sphere 1 faster down the slope, is read anew), and equal the uncached ones."""
+    import os
+
+    from harness.snapshot import write_snapshot
+
+    def write(i, du=0.0):
+        s = _channel(walls=False, seed=i)
+        vel = s.vel.copy()
+        vel[~s.fixed.astype(bool), 0] += du
+        return write_snapshot(tmp_path / f"snap_{i:06d}.npz", time=float(i), box=s.box, periodic=s.periodic,
+                              pos=s.pos, vel=vel, omega=s.omega, radius=s.radius, mass=s.mass, fixed=s.fixed)
+
+    paths = [write(i) for i in range(3)]
+    loads = []
+    real = profiles.load_snapshot
+    monkeypatch.setattr(profiles, "load_snapshot", lambda p: loads.append(p) or real(p))
+    first = profiles.slab_stats(paths)
+    again = profiles.slab_stats(paths)
+    assert repr(first) == repr(again) and len(loads) == 3  # the same numbers (NaN above the flow); nothing read
+    plain = [profiles.slab_profiles(real(p)) for p in paths]
+    assert np.allclose(first["u"], np.nanmean([p["u"] for p in plain], axis=0), equal_nan=True)
+    write(1, du=1.0)
+    os.utime(paths[1], ns=(1, 1))  # a new mtime even on a coarse clock
+    moved = profiles.slab_stats(paths)
+    assert len(loads) == 4
+    core = np.isfinite(first["u"])
+    assert np.allclose(np.array(moved["u"])[core], np.array(first["u"])[core] + 1.0 / 3.0)  # one file of three

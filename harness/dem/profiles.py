@@ -91,6 +91,25 @@ def slab_profiles(snap: Snapshot, dz: float = 1.0, zmax: float = 40.0, dy: float
     return {"z": zc, "nu": nu, "u": u, "T": T, "h": h, "walls": walls}
 
 
+#: Slab profiles of snapshot files already read, by (path, mtime, size, dz): the stopping rule
+#: reads the whole window after every segment, and a long run's window holds hundreds of files
+#: (6 s for 186 paper-level snapshots) of which one or two are new. A rewritten file has a new key.
+_SLAB_CACHE: dict[tuple, dict] = {}
+_SLAB_CACHE_MAX = 4096
+
+
+def _cached_slab_profiles(path: Path, dz: float) -> dict:
+    st = path.stat()
+    key = (str(path.resolve()), st.st_mtime_ns, st.st_size, float(dz))
+    got = _SLAB_CACHE.get(key)
+    if got is None:
+        got = slab_profiles(load_snapshot(path), dz)
+        if len(_SLAB_CACHE) >= _SLAB_CACHE_MAX:
+            _SLAB_CACHE.clear()
+        _SLAB_CACHE[key] = got
+    return got
+
+
 def slab_stats(paths: list[Path], dz: float = 1.0) -> dict:
     """Time means and standard errors (`harness.time_mean.mean_standard_error`, which accounts for the
     correlation between snapshots) of the slab ν, u, T over the snapshot files ``paths``, as
@@ -98,7 +117,7 @@ def slab_stats(paths: list[Path], dz: float = 1.0) -> dict:
     sphere in a snapshot are NaN there and left out of that slab's mean."""
     from ..time_mean import mean_standard_error
 
-    profs = [slab_profiles(load_snapshot(p), dz) for p in paths]
+    profs = [_cached_slab_profiles(Path(p), dz) for p in paths]
     out: dict = {"z": profs[0]["z"].tolist(), "n": len(profs),
                  "h_com": float(np.mean([p["h"] for p in profs]))}
     if profs[0]["walls"]:

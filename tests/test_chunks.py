@@ -356,3 +356,36 @@ def test_the_report_drops_figures_of_a_pair_that_is_no_longer_provisional(tmp_pa
     assert [f.exists() for f in stale] == [False, False] and all(f.exists() for f in other)
     sections._provisional_agreement({"engine_agreement_provisional": {"rows": [], "profiles": {}}}, tmp_path)
     assert other[0].exists() and not other[1].exists()
+
+
+def test_a_local_run_from_an_older_partial_average_says_which_cg_made_it(tmp_path):
+    """`validate --simulate-missing` on a run resumed across a CG change (its first half kept as a
+    partial average by an older CG, the snapshots gone as after a stop): the DEM stage records the
+    mixed CG code and says so in its source, and its cache key differs from that of profiles made
+    by today's code alone (so a later re-coarse-graining is not mistaken for the same result)."""
+    from harness import scenarios as sc_mod
+    from validation import dem_dataset, stage_dem
+    from validation.cache import Cache
+    from validation.config import ValidateConfig
+
+    sc = sc_mod.get("en0.7-th26")
+    cfg = ValidateConfig(fidelity="paper", engine="yade", dem_root=tmp_path / "runs", results_root=tmp_path / "res")
+    rdir = stage_dem.local_run_dir(sc, cfg)
+    rdir.parent.mkdir(parents=True)
+    shutil.move(_run_dir(tmp_path, 24), rdir)
+    prov = {"scenario": sc.id, "engine": "yade", "fidelity": {"name": "paper"}, "steps": 1,
+            "effective_scenario": {"lz": 20.0, "sidewalls": False, "n_flowing": 100}}
+    (rdir / "provenance.json").write_text(json.dumps(prov))
+    (rdir / "status.json").write_text(json.dumps({"status": "ok", "steps": 1}))
+    today = stage_dem.dem_stage(Cache(tmp_path / "c1"), sc, cfg)
+    assert today["cg_code"] == dem_dataset.cg_code() and today["source"] == "local run"
+
+    c = dem_dataset.reduce_to_chunk(rdir, upto=12, log=lambda m: None)
+    meta = json.loads((c.path / chunks.META).read_text())
+    (c.path / chunks.META).write_text(json.dumps(dict(meta, cg_code="older")))
+    for i in range(12):
+        (rdir / "snapshots" / f"snap_{i:06d}.npz").unlink()
+    out = stage_dem.dem_stage(Cache(tmp_path / "c2"), sc, cfg)
+    assert out["cg_code"] == "mixed:" + ",".join(sorted([dem_dataset.cg_code(), "older"]))
+    assert "earlier CG" in out["source"] and out["profile"] is not None
+    assert dem_dataset.entry_key(prov, out["cg_code"]) != dem_dataset.entry_key(prov)

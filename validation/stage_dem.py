@@ -141,18 +141,23 @@ def dem_stage(cache: Cache, sc, cfg: ValidateConfig, run: dict[str, Any] | None 
     stage = stage_name(cfg)
     prov = _local_provenance(sc, cfg)
     if prov is not None:
-        key = dem_dataset.entry_key(prov)
+        rdir = local_run_dir(sc, cfg)
+        parts, snaps = dem_dataset.window(rdir)
+        cg = dem_dataset.combined_cg_code(parts, bool(snaps))  # partial averages keep the CG that made them
+        key = dem_dataset.entry_key(prov, cg)
         hit = None if (cfg.force and run is not None) else cache.get(sc.id, stage, key)
         if hit is not None:
             profiles = dem_dataset.read_profiles(cache.dir(sc.id, stage))
             return _with_profiles({**hit["payload"], "cached": True}, profiles)
         if not cache_only:
             status = run or json.loads((local_run_dir(sc, cfg) / "status.json").read_text())
-            out = {**_from_status(status, prov), "source": "local run", "result_dir": str(local_run_dir(sc, cfg))}
+            out = {**_from_status(status, prov), "source": "local run", "result_dir": str(rdir), "cg_code": cg}
+            if cg != dem_dataset.cg_code():
+                out["source"] = "local run (partly coarse-grained by an earlier CG version)"
             profiles = {}
             if out["status"] in ("ok", "not_steady"):
                 eff = prov.get("effective_scenario") or {}
-                profiles = dem_dataset.coarse_grain_run(local_run_dir(sc, cfg), bool(sc.sidewalls),
+                profiles = dem_dataset.coarse_grain_run(rdir, bool(sc.sidewalls),
                                                         float(eff.get("lz", getattr(sc, "lz", 60.0))))
                 out.update(dem_numbers(profiles))
             d = cache.dir(sc.id, stage)

@@ -19,24 +19,26 @@ AUTOGROUP = Path("/proc/sys/kernel/sched_autogroup_enabled")
                     reason="scheduler autogroups not enabled here")
 def test_a_segment_in_its_own_session_gets_the_harness_niceness(tmp_path):
     # The child waits before reading its group's nice value: keep_niceness writes it just after
-    # the child starts. A harness at nice 7 (in a fresh process, so the test runner stays at 0).
+    # the child starts. A harness 7 nicer than the test runner (in a fresh process, so the runner keeps
+    # its own niceness, which need not be 0: the suite may itself run under `nice`).
     child = "import time; time.sleep(0.5); print(open('/proc/self/autogroup').read().strip(), flush=True)"
     code = textwrap.dedent(f"""
         import os, sys
         from pathlib import Path
         from harness.dem.engine import run_streaming
-        os.nice(7)
+        me = os.nice(7)
         log = Path(sys.argv[1])
         rc, wall, timed_out = run_streaming([sys.executable, "-c", {child!r}], log.parent, log, "t", 30.0, None,
                                             own_session=True)
-        print(rc, timed_out)
+        print(rc, timed_out, me)
     """)
     log = tmp_path / "seg.log"
     p = subprocess.run([sys.executable, "-c", code, str(log)], capture_output=True, text=True, timeout=60)
     assert p.returncode == 0, p.stderr
-    assert p.stdout.split() == ["0", "False"]
+    rc, timed_out, me = p.stdout.split()
+    assert (rc, timed_out) == ("0", "False") and int(me) >= 7
     group = [ln for ln in log.read_text().splitlines() if ln.startswith("/autogroup-")]
-    assert len(group) == 1 and group[0].endswith("nice 7"), log.read_text()
+    assert len(group) == 1 and group[0].endswith(f"nice {me}"), log.read_text()
 
 
 @pytest.mark.parametrize("engine", ["yade", "lammps"])

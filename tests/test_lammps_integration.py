@@ -385,7 +385,7 @@ def test_a_finish_request_waits_for_the_steady_test_then_ends_the_averaging(tmp_
     assert "waits" in said[0]
     assert r.status == "ok" and r.t_steady is not None, r.message
     assert r.t_averaged == pytest.approx(2.0, abs=0.01)  # one averaging segment, not the cap of 40
-    assert "averaging ended on request: session ends after 2 of its cap 40" in r.message
+    assert "averaging ended on request after 2 of its cap 40" in r.message and "(reason given: session ends)" in r.message
     prov = json.loads((Path(r.result_dir) / "provenance.json").read_text())
     assert prov["finish_request"]["reason"] == "session ends" and prov["status"] == "ok"
     assert request_finish(r.result_dir).endswith("already finished; nothing to end")

@@ -619,11 +619,11 @@ class _Run:
             return False
         stats = st.get("core") or self.core_stats(st)
         st["core"] = stats
-        why = f": {req['reason']}" if req.get("reason") else ""
+        why = f" (reason given: {req['reason']})" if req.get("reason") else ""
         st.update(phase="done", final_status="ok", finish_request=req,
                   final_message=f"steady after {st['t_steady']:.3g} (d/g)^1/2 ({st['verdict']['reason']}); "
-                  f"averaging ended on request{why} after {ta:.4g} of its cap {fid.avg_t_max:g} (d/g)^1/2, with max "
-                  f"relative SE {stats.get('max_core_relse', math.inf):.3g} (tolerance {fid.avg_tol:g})")
+                  f"averaging ended on request after {ta:.4g} of its cap {fid.avg_t_max:g} (d/g)^1/2, with max "
+                  f"relative SE {stats.get('max_core_relse', math.inf):.3g} (tolerance {fid.avg_tol:g}){why}")
         return True
 
     def check_order(self, st: dict, ctl: dict) -> bool:

@@ -15,6 +15,7 @@ from pathlib import Path
 from types import SimpleNamespace
 
 import numpy as np
+import pandas as pd
 import pytest
 
 from harness.dem import chunks, profiles
@@ -389,3 +390,23 @@ def test_a_local_run_from_an_older_partial_average_says_which_cg_made_it(tmp_pat
     assert out["cg_code"] == "mixed:" + ",".join(sorted([dem_dataset.cg_code(), "older"]))
     assert "earlier CG" in out["source"] and out["profile"] is not None
     assert dem_dataset.entry_key(prov, out["cg_code"]) != dem_dataset.entry_key(prov)
+
+
+def test_the_data_set_says_whether_the_averaging_window_itself_drifts(tmp_path):
+    """A flow that passed its steady test and still relaxes drifts through its average. Over the
+    averaging window of an energy series (the last 500 of 600 (d/g)^1/2, 0.2 apart): stationary AR(1)
+    noise of 2 % gives no detected drift (|drift| within its 90 % half-width); the same noise on a
+    10 % ramp over the window gives a drift of ~0.10 beyond its half-width and a failed verdict."""
+    from validation import dem_dataset
+
+    t = np.arange(0.0, 600.0, 0.2)
+    noise = ar1(len(t), 0.95, 0.02, np.random.default_rng(3))
+    for ramp, detected in ((0.0, False), (0.10, True)):
+        ke = 1e4 * (1.0 + noise + ramp * np.clip((t - 100.0) / 500.0, 0.0, None))
+        f = tmp_path / f"energy_{ramp}.csv"
+        pd.DataFrame({"t": t, "KE": ke, "h": 17.5 + 0 * t, "u_mean": 0 * t, "steps": 0 * t}).to_csv(f, index=False)
+        d = dem_dataset.window_drift(f, float(t[-1]), 500.0, "paper")
+        assert (abs(d["avg_ke_drift"]) > d["avg_ke_drift_ci"]) == detected, d
+        if detected:
+            assert d["avg_ke_drift"] == pytest.approx(0.10 / 1.05, abs=0.03) and d["avg_window_steady"] is False
+    assert dem_dataset.window_drift(tmp_path / "none.csv", 600.0, 500.0, "paper")["avg_ke_drift"] is None

@@ -507,14 +507,45 @@ def _cg_core(e: Entry) -> dict[str, float]:
     return {"cg_h": q["h"][0], **{f"cg_{k}": q[k][0] for k in core}, "cg_max_core_relse": max(rel) if rel else None}
 
 
+def window_drift(energy_csv: Path, t_end: float | None, t_averaged: float | None, level: str) -> dict[str, Any]:
+    """Is the averaging window itself stationary? The steady-state test passed before averaging,
+    on its trailing window; a flow still relaxing slowly passes it and drifts through the average.
+    `harness.dem.steady.steady_verdict` of KE and h over the whole window [t_end − t_averaged,
+    t_end] at the level's ``steady_tol``: ``avg_ke_drift`` and ``avg_ke_drift_ci``, KE's drift over
+    the window (fitted trend × length) and its 90 % half-width, both relative to the mean KE (a
+    drift beyond its half-width is detected; a half-width above the tolerance leaves it open), and
+    ``avg_window_steady``, the verdict. None where the run did not average or has no series."""
+    from harness.dem import fidelity, steady
+
+    none = {"avg_ke_drift": None, "avg_ke_drift_ci": None, "avg_window_steady": None}
+    if not t_averaged or t_end is None or not Path(energy_csv).is_file():
+        return none
+    try:
+        e = pd.read_csv(energy_csv)
+    except (OSError, ValueError):
+        return none
+    w = e[e["t"] >= float(t_end) - float(t_averaged) - 1e-9]
+    t, ke = w["t"].to_numpy(float), w["KE"].to_numpy(float)
+    if len(t) < 2 or not t[-1] > t[0]:
+        return none
+    v = steady.steady_verdict(t, {"KE": ke, "h": w["h"].to_numpy(float)}, float(t[-1] - t[0]),
+                              fidelity.get(level).steady_tol)
+    rec = v.series.get("KE")
+    if not rec:
+        return dict(none, avg_window_steady=bool(v.steady))
+    return {"avg_ke_drift": float(rec["drift"] / ke.mean()), "avg_ke_drift_ci": float(rec["ci_half"] / ke.mean()),
+            "avg_window_steady": bool(v.steady)}
+
+
 def catalog(results_root: str | Path = RESULTS_DIR) -> dict[str, Any]:
     """Every committed entry (and every variant's) as report rows, plus the layering series.
 
     Returns {"rows": [...], "layering": {label: {t, psi, t_ke, ke}}}: one row per entry with
     its set ("main" or the variant's name), level, engine, scenario, status, time to steady
     state, time averaged, cost, the stopping rule's slab core values with their relative s.e., the
-    last ψ_z check, the core of the w = 1 d profile (``cg_*``, `_cg_core`) and the CG code that made
-    the profiles (``cg_code``, ``cg_current``: whether it is today's)."""
+    last ψ_z check, the core of the w = 1 d profile (``cg_*``, `_cg_core`), the CG code that made
+    the profiles (``cg_code``, ``cg_current``: whether it is today's) and whether the averaging window
+    itself is stationary (``avg_ke_drift``, ``avg_window_steady``: `window_drift`)."""
     results_root = Path(results_root)
     sets = [("main", results_root)] + [(p.name, p) for p in sorted((results_root / VARIANTS_DIR).glob("*"))
                                        if p.is_dir()]
@@ -539,7 +570,8 @@ def catalog(results_root: str | Path = RESULTS_DIR) -> dict[str, Any]:
                          "u_core": core.get("u_core"),
                          "max_core_relse": core.get("max_core_relse") if t_ok else None, "psi_z": layer.get("psi"),
                          "t_ordered": layer.get("t_ordered"), **_cg_core(e), "cg_code": e.cg_code,
-                         "cg_current": e.cg_code == today if e.cg_code else None})
+                         "cg_current": e.cg_code == today if e.cg_code else None,
+                         **window_drift(e.path / "energy.csv", prov.get("t_end"), st.get("t_averaged"), fid)})
             series = _layering_series(e)
             if series is not None:
                 lay[f"{sid} {fid} {eng}" + ("" if name == "main" else f" ({name})")] = series

@@ -98,7 +98,13 @@ def dem_data_set(results: dict[str, Any], out_dir: Path) -> tuple[str, str]:
             "report uses; <code>cg_code</code>: the hash of the coarse-graining code that made the entry's "
             "profiles (<code>mixed:…</code> for partial averages made by different versions), "
             "<code>cg_current</code>: whether that is today's code (an entry keeps the profiles it was "
-            "exported with: its snapshots are not kept).</p>"
+            "exported with: its snapshots are not kept). <code>avg_ke_drift</code> ± <code>avg_ke_drift_ci</code>: "
+            "the kinetic energy's drift over the averaging window itself (fitted trend × window length, 90 % "
+            "half-width, both relative to its mean) and <code>avg_window_steady</code>, the steady-state test "
+            "applied to the whole window at the level's tolerance (<code>validation.dem_dataset.window_drift</code>): "
+            "each run passed that test on its trailing window before averaging, yet a flow still relaxing "
+            "slowly drifts through its average — a drift beyond its half-width is detected, a half-width above "
+            "the tolerance leaves the question open.</p>"
             + report.table_html(rows, _cols(rows, ("set", "level", "engine", "scenario", "status")), "status"))
     running = cat.get("in_progress") or []
     report.write_table(out_dir, "dem_in_progress", running)

@@ -405,8 +405,8 @@ def test_the_data_set_says_whether_the_averaging_window_itself_drifts(tmp_path):
         ke = 1e4 * (1.0 + noise + ramp * np.clip((t - 100.0) / 500.0, 0.0, None))
         f = tmp_path / f"energy_{ramp}.csv"
         pd.DataFrame({"t": t, "KE": ke, "h": 17.5 + 0 * t, "u_mean": 0 * t, "steps": 0 * t}).to_csv(f, index=False)
-        d = dem_dataset.window_drift(f, float(t[-1]), 500.0, "paper")
+        d = dem_dataset.window_drift(pd.read_csv(f), float(t[-1]), 500.0, "paper")
         assert (abs(d["avg_ke_drift"]) > d["avg_ke_drift_ci"]) == detected, d
         if detected:
             assert d["avg_ke_drift"] == pytest.approx(0.10 / 1.05, abs=0.03) and d["avg_window_steady"] is False
-    assert dem_dataset.window_drift(tmp_path / "none.csv", 600.0, 500.0, "paper")["avg_ke_drift"] is None
+    assert dem_dataset.window_drift(None, 600.0, 500.0, "paper")["avg_ke_drift"] is None

@@ -23,6 +23,7 @@ three YADE runs, no profiles) stays readable: `load_entry` returns it without pr
 
 from __future__ import annotations
 
+import functools
 import json
 import math
 import os
@@ -423,7 +424,7 @@ class Entry:
     cg_code: str | None = None
     legacy: bool = False
 
-    @property
+    @functools.cached_property
     def energy(self) -> pd.DataFrame | None:
         p = self.path / "energy.csv"
         return pd.read_csv(p) if p.exists() else None
@@ -507,22 +508,18 @@ def _cg_core(e: Entry) -> dict[str, float]:
     return {"cg_h": q["h"][0], **{f"cg_{k}": q[k][0] for k in core}, "cg_max_core_relse": max(rel) if rel else None}
 
 
-def window_drift(energy_csv: Path, t_end: float | None, t_averaged: float | None, level: str) -> dict[str, Any]:
+def window_drift(e: pd.DataFrame | None, t_end: float | None, t_averaged: float | None, level: str) -> dict[str, Any]:
     """Is the averaging window itself stationary? The steady-state test passed before averaging,
     on its trailing window; a flow still relaxing slowly passes it and drifts through the average.
     `harness.dem.steady.steady_verdict` of KE and h over the whole window [t_end − t_averaged,
-    t_end] at the level's ``steady_tol``: ``avg_ke_drift`` and ``avg_ke_drift_ci``, KE's drift over
+    t_end] of the energy series ``e`` (t, KE, h) at the level's ``steady_tol``: ``avg_ke_drift`` and ``avg_ke_drift_ci``, KE's drift over
     the window (fitted trend × length) and its 90 % half-width, both relative to the mean KE (a
     drift beyond its half-width is detected; a half-width above the tolerance leaves it open), and
     ``avg_window_steady``, the verdict. None where the run did not average or has no series."""
     from harness.dem import fidelity, steady
 
     none = {"avg_ke_drift": None, "avg_ke_drift_ci": None, "avg_window_steady": None}
-    if not t_averaged or t_end is None or not Path(energy_csv).is_file():
-        return none
-    try:
-        e = pd.read_csv(energy_csv)
-    except (OSError, ValueError):
+    if not t_averaged or t_end is None or e is None:
         return none
     w = e[e["t"] >= float(t_end) - float(t_averaged) - 1e-9]
     t, ke = w["t"].to_numpy(float), w["KE"].to_numpy(float)
@@ -571,7 +568,7 @@ def catalog(results_root: str | Path = RESULTS_DIR) -> dict[str, Any]:
                          "max_core_relse": core.get("max_core_relse") if t_ok else None, "psi_z": layer.get("psi"),
                          "t_ordered": layer.get("t_ordered"), **_cg_core(e), "cg_code": e.cg_code,
                          "cg_current": e.cg_code == today if e.cg_code else None,
-                         **window_drift(e.path / "energy.csv", prov.get("t_end"), st.get("t_averaged"), fid)})
+                         **window_drift(e.energy, prov.get("t_end"), st.get("t_averaged"), fid)})
             series = _layering_series(e)
             if series is not None:
                 lay[f"{sid} {fid} {eng}" + ("" if name == "main" else f" ({name})")] = series

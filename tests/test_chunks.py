@@ -396,7 +396,7 @@ def test_the_data_set_says_whether_the_averaging_window_itself_drifts(tmp_path):
     """A flow that passed its steady test and still relaxes drifts through its average. Over the
     averaging window of an energy series (the last 500 of 600 (d/g)^1/2, 0.2 apart): stationary AR(1)
     noise of 2 % gives no detected drift (|drift| within its 90 % half-width); the same noise on a
-    10 % ramp over the window gives a drift of ~0.10 beyond its half-width and a failed verdict."""
+    10 % ramp over the window gives a drift of ~0.10 beyond its half-width and the verdict drifting."""
     from validation import dem_dataset
 
     t = np.arange(0.0, 600.0, 0.2)
@@ -409,4 +409,7 @@ def test_the_data_set_says_whether_the_averaging_window_itself_drifts(tmp_path):
         assert (abs(d["avg_ke_drift"]) > d["avg_ke_drift_ci"]) == detected, d
         if detected:
             assert d["avg_ke_drift"] == pytest.approx(0.10 / 1.05, abs=0.03) and d["avg_window_steady"] is False
+            assert d["avg_window_verdict"] == "drifting"  # ~9.5 % shown beyond the 1 % tolerance
+        else:
+            assert d["avg_window_verdict"] in ("steady", "open")
     assert dem_dataset.window_drift(None, 600.0, 500.0, "paper")["avg_ke_drift"] is None

@@ -389,3 +389,32 @@ def test_a_finish_request_waits_for_the_steady_test_then_ends_the_averaging(tmp_
     prov = json.loads((Path(r.result_dir) / "provenance.json").read_text())
     assert prov["finish_request"]["reason"] == "session ends" and prov["status"] == "ok"
     assert request_finish(r.result_dir).endswith("already finished; nothing to end")
+
+
+@lammps
+def test_an_averaging_window_that_drifts_restarts_once_then_is_reported(tmp_path, monkeypatch):
+    """The averaging window is tested as a whole before a run ends (`steady.window_verdict`): the
+    first drifting window starts the averaging again, a second one ends the run with the verdict in
+    its message and provenance. The smoke flow of en0.7-th26 still accelerates strongly (its committed
+    smoke entry: KE +45 % over 3 (d/g)^1/2, against the smoke tolerance of 10 %), so both windows
+    drift; the flow phase's steady test is taken as passed, as in the test above, since the claim is
+    the lifecycle's handling of a drifting window. Windows of 4 (d/g)^1/2 hold 40 energy samples,
+    enough for the test's 8 blocks."""
+    from harness.dem import fidelity as fid_mod, steady
+    from harness.dem.lammps import LammpsEngine
+    from harness.dem.lifecycle import run_scenario
+
+    real = steady.steady_verdict
+    monkeypatch.setattr(steady, "steady_verdict", lambda *a, **k: replace(real(*a, **k), steady=True))
+    fid = fid_mod.get("smoke").with_(avg_t_min=4.0, avg_t_max=4.0, segment_t=2.0)
+    r = run_scenario("en0.7-th26", fid, root=tmp_path, resume=False, engine=LammpsEngine(), progress=False)
+    assert r.status == "ok", r.message
+    prov = json.loads((Path(r.result_dir) / "provenance.json").read_text())
+    (restart,) = prov["avg_restarts"]
+    assert restart["reason"] == "drift" and restart["window"]["verdict"] == "drifting"
+    assert restart["t"] - restart["t_avg0_was"] == pytest.approx(4.0, abs=0.01)
+    assert prov["avg_window"]["verdict"] == "drifting"  # the second window drifts too: reported, not restarted
+    assert "averaging window drifting" in r.message and "averaging restarted at t =" in r.message
+    # what is averaged is the second window only: its 4 (d/g)^1/2, its snapshots (every 0.5) on disk
+    assert r.t_averaged == pytest.approx(4.0, abs=0.01) and r.n_snapshots == 8
+    assert len(list((Path(r.result_dir) / "snapshots").glob("snap_*.npz"))) == 8

@@ -169,3 +169,46 @@ def test_correlated_noise_within_a_wide_band_passes():
                                    0.03).steady for _ in range(20))
     assert ok >= 18  # noise (sd 1.1 %) small against the 3 % band: nearly always accepted
 
+
+
+# ---------------------------------------------------------------- the averaging window as a whole
+def _window_classes(ramp: float, sd: float, tau_t: float, seeds: int = 100, span: float = 500.0):
+    """Counts of `steady.window_verdict` classes over seeds: a paper-level averaging window (mean KE
+    45.8k, energy every DT) of AR(1) noise of relative ``sd`` and correlation time ``tau_t`` on a
+    linear ramp of ``ramp`` (relative) over the window, at the paper tolerance of 1 %."""
+    t = np.arange(0.0, span, DT)
+    phi = phi_for_tau(tau_t / DT)
+    out = {k: 0 for k in steady.WINDOW_VERDICTS}
+    for s in range(seeds):
+        y = 45800.0 * (1.0 + ramp * (t - t.mean()) / span + ar1(len(t), phi, sd, np.random.default_rng(s)))
+        out[steady.window_verdict(t, {"KE": y}, 0.01)["verdict"]] += 1
+    return out
+
+
+def test_a_stationary_window_is_steady_and_almost_never_called_drifting():
+    # "drifting" needs the drift beyond the 1 % tolerance at one-sided level 0.01 (a 1 % test even for
+    # a drift of exactly 1 %); a flat window gets there far more rarely (measured: 0 of 100)
+    c = _window_classes(0.0, 0.01, 4.0)
+    assert c["drifting"] <= 2 and c["steady"] >= 90
+
+
+def test_a_drift_below_the_tolerance_is_not_called_drifting():
+    # half the tolerance: the drift is real but harmless at this level (never shown to exceed 1 %
+    # with less than 5 % probability even at exactly the tolerance)
+    assert _window_classes(0.005, 0.01, 4.0)["drifting"] <= 2
+
+
+def test_a_drift_beyond_the_tolerance_is_detected():
+    # 5 % over the window, 5 x the tolerance, with the noise of the case above: always detected
+    assert _window_classes(0.05, 0.01, 4.0)["drifting"] == 100
+
+
+def test_a_window_too_noisy_to_tell_is_open_not_drifting():
+    # 5 % noise with tau = 20 (d/g)^1/2 (the paper's 24-degree windows): neither steady nor drifting;
+    # the 8 block means of ~25 correlation times give a noisy half-width, which the stricter level of
+    # "drifting" absorbs (measured 1 of 100 at 0.01; it would be 4 of 40 at the 5 % of the steady test)
+    c = _window_classes(0.0, 0.05, 20.0, seeds=40)
+    assert c["open"] >= 30 and c["drifting"] <= 2
+    rec = steady.window_verdict(np.arange(0.0, 500.0, DT), {"KE": np.full(2500, 1.0)}, 0.01)
+    assert rec["verdict"] == "steady" and rec["series"]["KE"]["drift"] == pytest.approx(0.0, abs=1e-12)
+    assert steady.window_verdict(np.array([1.0]), {"KE": np.ones(1)}, 0.01)["verdict"] is None

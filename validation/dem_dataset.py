@@ -509,29 +509,27 @@ def _cg_core(e: Entry) -> dict[str, float]:
 
 
 def window_drift(e: pd.DataFrame | None, t_end: float | None, t_averaged: float | None, level: str) -> dict[str, Any]:
-    """Is the averaging window itself stationary? The steady-state test passed before averaging,
-    on its trailing window; a flow still relaxing slowly passes it and drifts through the average.
-    `harness.dem.steady.steady_verdict` of KE and h over the whole window [t_end − t_averaged,
-    t_end] of the energy series ``e`` (t, KE, h) at the level's ``steady_tol``: ``avg_ke_drift`` and ``avg_ke_drift_ci``, KE's drift over
-    the window (fitted trend × length) and its 90 % half-width, both relative to the mean KE (a
-    drift beyond its half-width is detected; a half-width above the tolerance leaves it open), and
-    ``avg_window_steady``, the verdict. None where the run did not average or has no series."""
+    """Is the averaging window itself stationary? `harness.dem.steady.window_verdict` of KE and h
+    over the whole window [t_end − t_averaged, t_end] of the energy series ``e`` (t, KE, h) at the
+    level's ``steady_tol``: ``avg_ke_drift`` and ``avg_ke_drift_ci``, KE's drift over the window
+    (fitted trend × length) and its 90 % half-width, both relative to the mean KE;
+    ``avg_window_verdict``, the window's class (steady / drifting / open) and ``avg_window_steady``,
+    whether it is steady. None where the run did not average or has no series."""
     from harness.dem import fidelity, steady
 
-    none = {"avg_ke_drift": None, "avg_ke_drift_ci": None, "avg_window_steady": None}
+    none = {"avg_ke_drift": None, "avg_ke_drift_ci": None, "avg_window_steady": None, "avg_window_verdict": None}
     if not t_averaged or t_end is None or e is None:
         return none
     w = e[e["t"] >= float(t_end) - float(t_averaged) - 1e-9]
-    t, ke = w["t"].to_numpy(float), w["KE"].to_numpy(float)
+    t = w["t"].to_numpy(float)
     if len(t) < 2 or not t[-1] > t[0]:
         return none
-    v = steady.steady_verdict(t, {"KE": ke, "h": w["h"].to_numpy(float)}, float(t[-1] - t[0]),
+    v = steady.window_verdict(t, {"KE": w["KE"].to_numpy(float), "h": w["h"].to_numpy(float)},
                               fidelity.get(level).steady_tol)
-    rec = v.series.get("KE")
-    if not rec:
-        return dict(none, avg_window_steady=bool(v.steady))
-    return {"avg_ke_drift": float(rec["drift"] / ke.mean()), "avg_ke_drift_ci": float(rec["ci_half"] / ke.mean()),
-            "avg_window_steady": bool(v.steady)}
+    rec = v["series"].get("KE") or {}
+    return {"avg_ke_drift": rec.get("drift"), "avg_ke_drift_ci": rec.get("ci_half"),
+            "avg_window_steady": None if v["verdict"] is None else v["verdict"] == "steady",
+            "avg_window_verdict": v["verdict"]}
 
 
 def catalog(results_root: str | Path = RESULTS_DIR) -> dict[str, Any]:

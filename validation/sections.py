@@ -100,11 +100,15 @@ def dem_data_set(results: dict[str, Any], out_dir: Path) -> tuple[str, str]:
             "<code>cg_current</code>: whether that is today's code (an entry keeps the profiles it was "
             "exported with: its snapshots are not kept). <code>avg_ke_drift</code> ± <code>avg_ke_drift_ci</code>: "
             "the kinetic energy's drift over the averaging window itself (fitted trend × window length, 90 % "
-            "half-width, both relative to its mean) and <code>avg_window_steady</code>, the steady-state test "
-            "applied to the whole window at the level's tolerance (<code>validation.dem_dataset.window_drift</code>): "
-            "each run passed that test on its trailing window before averaging, yet a flow still relaxing "
-            "slowly drifts through its average — a drift beyond its half-width is detected, a half-width above "
-            "the tolerance leaves the question open.</p>"
+            "half-width, both relative to its mean) and <code>avg_window_verdict</code>, the whole window "
+            "tested at the level's tolerance (<code>harness.dem.steady.window_verdict</code>): each run passed the "
+            "steady-state test on its trailing window before averaging, yet a flow still relaxing slowly "
+            "drifts through its average. <code>steady</code>: a drift beyond the test's resolution is ruled "
+            "out (<code>avg_window_steady</code>); <code>drifting</code>: KE or h is shown to drift by more "
+            "than the tolerance (one-sided level 0.01), so the entry's means describe the window's middle, "
+            "not a steady state; <code>open</code>: the window is too noisy to tell. Runs since this test "
+            "was added start their averaging again once when the window drifts (<code>avg_restarts</code> "
+            "in the provenance) and name the verdict in their message.</p>"
             + report.table_html(rows, _cols(rows, ("set", "level", "engine", "scenario", "status")), "status"))
     running = cat.get("in_progress") or []
     report.write_table(out_dir, "dem_in_progress", running)

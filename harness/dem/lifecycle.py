@@ -48,6 +48,8 @@ STATE_VERSION = 1
 #: A segment that fails before its first step for a reason outside the input (failure "startup",
 #: e.g. an MPI start-up error) is run again from the same checkpoint at most this many times.
 MAX_STARTUP_RETRIES = 2
+#: Averaging starts again at most this often because its window drifted (`_Run.restart_average_if_drifting`).
+MAX_DRIFT_RESTARTS = 1
 #: Statuses of a run whose end state may start another run (a flow state, steady or not).
 START_STATUSES = ("ok", "not_steady")
 #: Fidelity fields that change the simulated physics (and so invalidate a checkpoint).
@@ -594,16 +596,51 @@ class _Run:
                               final_message=f"no steady state within {fid.flow_t_max:g} (d/g)^1/2 of flow "
                               f"({st['verdict']['reason'] if st['verdict'] else ''}); recorded {ta:.3g} "
                               "(d/g)^1/2 of snapshots anyway")
-                elif conv:
+                elif (conv or ta >= fid.avg_t_max - self.t_eps) and not self.restart_average_if_drifting(st):
+                    why = (f"core profiles converged (max relative SE {stats['max_core_relse']:.3g} <= {fid.avg_tol:g})"
+                           if conv else f"averaging stopped at the time cap {fid.avg_t_max:g} with max relative SE "
+                           f"{stats.get('max_core_relse', math.inf):.3g} > {fid.avg_tol:g}")
                     st.update(phase="done", final_status="ok",
                               final_message=f"steady after {st['t_steady']:.3g} (d/g)^1/2 ({st['verdict']['reason']}); "
-                              f"core profiles converged (max relative SE {stats['max_core_relse']:.3g} <= {fid.avg_tol:g})")
-                elif ta >= fid.avg_t_max - self.t_eps:
-                    st.update(phase="done", final_status="ok",
-                              final_message=f"steady after {st['t_steady']:.3g} (d/g)^1/2 ({st['verdict']['reason']}); "
-                              f"averaging stopped at "
-                              f"the time cap {fid.avg_t_max:g} with max relative SE "
-                              f"{stats.get('max_core_relse', math.inf):.3g} > {fid.avg_tol:g}")
+                              f"{why}; {self.window_summary(st)}")
+
+    def check_window(self, st: dict) -> dict:
+        """`harness.dem.steady.window_verdict` of KE and h over the averaging window [t_avg0, t]
+        at the level's ``steady_tol``; kept in the state (``avg_window``) and the provenance."""
+        e = self.energy(st)
+        sel = e["t"] >= st["t_avg0"] - self.t_eps
+        st["avg_window"] = steady.window_verdict(e["t"][sel], {"KE": e["KE"][sel], "h": e["h"][sel]},
+                                                 self.fid.steady_tol)
+        return st["avg_window"]
+
+    def restart_average_if_drifting(self, st: dict) -> bool:
+        """The averaging window is tested as a whole before the run ends (`check_window`): a flow
+        that passed its steady test while still relaxing slowly drifts through its average. The
+        first time the window is ``drifting``, averaging starts again here (its snapshots and
+        partial averages are deleted; recorded in ``avg_restarts`` with the window's verdict) and
+        True is returned; a second drifting window ends the run with the verdict in its message
+        (at most `MAX_DRIFT_RESTARTS`: a flow that keeps drifting is reported, not averaged forever)."""
+        w = self.check_window(st)
+        n = sum(1 for r in st.get("avg_restarts", []) if r.get("reason") == "drift")
+        if w["verdict"] != "drifting" or n >= MAX_DRIFT_RESTARTS:
+            return False
+        for f in chunks.snapshot_files(self.dir).values():
+            f.unlink()
+        chunks.drop(self.dir, lambda c: False)
+        st.setdefault("avg_restarts", []).append({"t": st["t"], "reason": "drift", "t_avg0_was": st["t_avg0"],
+                                                  "window": w})
+        st.update(t_avg0=st["t"], avg_i0=st["snapshot_index"], core={})
+        return True
+
+    def window_summary(self, st: dict) -> str:
+        """The averaging window's verdict for the final message, with any drift restart before it."""
+        w = st.get("avg_window") or self.check_window(st)
+        out = f"averaging window {w['verdict'] or 'not tested'} ({w['reason']})"
+        for r in st.get("avg_restarts", []):
+            if r.get("reason") == "drift":
+                out += (f"; averaging restarted at t = {r['t']:.1f} (the window from t = {r['t_avg0_was']:.1f} "
+                        f"drifted: {r['window']['reason']})")
+        return out
 
     def end_on_request(self, st: dict) -> bool:
         """End the averaging now, as ``ok``, when `request_finish` asked for it and the run may stop: the
@@ -619,11 +656,13 @@ class _Run:
             return False
         stats = st.get("core") or self.core_stats(st)
         st["core"] = stats
+        self.check_window(st)
         why = f" (reason given: {req['reason']})" if req.get("reason") else ""
         st.update(phase="done", final_status="ok", finish_request=req,
                   final_message=f"steady after {st['t_steady']:.3g} (d/g)^1/2 ({st['verdict']['reason']}); "
                   f"averaging ended on request after {ta:.4g} of its cap {fid.avg_t_max:g} (d/g)^1/2, with max "
-                  f"relative SE {stats.get('max_core_relse', math.inf):.3g} (tolerance {fid.avg_tol:g}){why}")
+                  f"relative SE {stats.get('max_core_relse', math.inf):.3g} (tolerance {fid.avg_tol:g}){why}; "
+                  f"{self.window_summary(st)}")
         return True
 
     def check_order(self, st: dict, ctl: dict) -> bool:
@@ -721,7 +760,8 @@ class _Run:
             "steady_state": st.get("verdict"),
             "core": st.get("core"),
             "layering": st.get("order", []), "t_ordered": st.get("t_ordered"),
-            "segments": self.segments_with_threads(st), "resumes": st.get("resumes", 0), "avg_restarts": st.get("avg_restarts", []), "segment_retries": st.get("retries", []),
+            "segments": self.segments_with_threads(st), "resumes": st.get("resumes", 0), "avg_restarts": st.get("avg_restarts", []),
+            "avg_window": st.get("avg_window"), "segment_retries": st.get("retries", []),
             "recovered_from_corrupt": st.get("recovered", []), "start_from": st.get("start_from"),
             "status": status, "message": message, "failure": failure,
             "finish_request": st.get("finish_request"),

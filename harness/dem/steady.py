@@ -180,3 +180,63 @@ def steady_verdict(t, series: dict[str, np.ndarray], window: float, tol: float, 
     else:
         reason = "; ".join(reasons)
     return Verdict(steady, reason, window, tol, series=out)
+
+
+#: Classes of an averaging window (`window_verdict`).
+WINDOW_VERDICTS = ("steady", "drifting", "open")
+
+
+def window_verdict(t, series: dict[str, np.ndarray], tol: float, n_blocks: int = 8, alpha: float = 0.05,
+                   alpha_drift: float = 0.01) -> dict:
+    """Is a whole averaging window stationary? The steady-state test passed on the trailing window
+    *before* averaging; a flow still relaxing slowly passes it and then drifts through its average,
+    so the window [t[0], t[-1]] is tested again, as one window (`steady_verdict` with the window
+    equal to its span). Each series gets its drift D over the window with the (1 − 2α) half-width
+    H, both relative to its mean; the window is
+
+    - ``steady``: `steady_verdict` over the span passes (a drift larger than its resolution is ruled out);
+    - ``drifting``: some series' drift is shown to exceed ``tol``: |D| − H_d > tol, with H_d the
+      half-width at the stricter one-sided level ``alpha_drift`` (a drift merely detected, |D| > H,
+      but possibly below the level's tolerance does not count; the stricter level because a
+      drifting window restarts a run's averaging, and the 8 block means of a window holding only
+      ~25 correlation times give a noisy H: at α a flat window that noisy is called drifting in
+      ~10 % of cases, at 0.01 in ~1 %, tests/test_steady.py);
+    - ``open``: neither (the window is too noisy to tell).
+
+    Returns {"verdict", "reason", "tol", "span", "series": {name: {"drift", "ci_half", "resolution"}}}
+    (drift, ci_half relative to the series' mean); ``verdict`` None when the window is too short
+    to test (the reason says why).
+
+    >>> import numpy as np
+    >>> t = np.linspace(0, 500, 2501)
+    >>> window_verdict(t, {"KE": 100 + 0.1 * np.sin(3 * t)}, tol=0.01)["verdict"]
+    'steady'
+    >>> window_verdict(t, {"KE": 100 + 0.01 * t}, tol=0.01)["verdict"]
+    'drifting'
+    """
+    t = np.asarray(t, float)
+    span = float(t[-1] - t[0]) if len(t) > 1 else 0.0
+    out = {"verdict": None, "reason": "", "tol": tol, "span": span, "series": {}}
+    if not span > 0:
+        out["reason"] = "no averaging window recorded"
+        return out
+    v = steady_verdict(t, series, span, tol, n_blocks=n_blocks, alpha=alpha)
+    if not v.series:
+        out["reason"] = v.reason
+        return out
+    drifts = []
+    strict = _t_quantile(n_blocks, alpha_drift) / _t_quantile(n_blocks, alpha)
+    for name, rec in v.series.items():
+        m = abs(rec["mean"]) or float("inf")
+        d, h = rec["drift"] / m, rec["ci_half"] / m
+        out["series"][name] = {"drift": d, "ci_half": h, "resolution": rec["resolution"]}
+        if abs(d) - strict * h > tol:
+            drifts.append(f"{name} drifts {d:+.2%} +- {h:.2%} over {span:.4g} (d/g)^1/2")
+    if drifts:
+        out.update(verdict="drifting", reason="; ".join(drifts) + f" (90 % half-widths; beyond the tolerance {tol:.2%} "
+                   f"at one-sided level {alpha_drift:g})")
+    elif v.steady:
+        out.update(verdict="steady", reason="window " + v.reason)
+    else:
+        out.update(verdict="open", reason="no drift beyond the tolerance detected, none ruled out: " + v.reason)
+    return out

@@ -413,3 +413,18 @@ def test_the_data_set_says_whether_the_averaging_window_itself_drifts(tmp_path):
         else:
             assert d["avg_window_verdict"] in ("steady", "open")
     assert dem_dataset.window_drift(None, 600.0, 500.0, "paper")["avg_ke_drift"] is None
+
+
+def test_the_committed_engine_pairs_name_each_runs_averaging_window():
+    """On the committed data set: every row of a pair of engines carries both runs' window verdicts,
+    the same as the data-set table's (one computation, `dem_dataset.window_drift`)."""
+    from validation import dem_dataset, stage_compare
+
+    ea = stage_compare.committed_engine_agreement()
+    assert ea["rows"], "the committed data set has engine pairs (paper and quick en0.7-th26)"
+    cat = {(r["level"], r["engine"], r["scenario"]): r["avg_window_verdict"]
+           for r in dem_dataset.catalog()["rows"] if r["set"] == "main"}
+    for r in ea["rows"]:
+        for eng in ("lammps", "yade"):
+            assert r[f"window_{eng}"] == cat[(r["level"], eng, r["scenario"])]
+            assert r[f"window_{eng}"] in ("steady", "drifting", "open")

@@ -35,7 +35,10 @@ def _cols(rows: list[dict[str, Any]], first: tuple[str, ...] = ()) -> list[str]:
 
 def dem_ladder(results: dict[str, Any], out_dir: Path) -> tuple[str, str]:
     title = "DEM fidelity ladder (accuracy against cost)"
-    rows = results.get("dem_ladder") or []
+    windows = {(r["level"], r["engine"], r["scenario"]): r.get("avg_window_verdict")
+               for r in (results.get("dem_catalog") or {}).get("rows", []) if r.get("set") == "main"}
+    rows = [{**r, "avg_window": windows.get((r["level"], r["engine"], r["scenario"]))}
+            for r in results.get("dem_ladder") or []]
     report.write_table(out_dir, "dem_ladder", rows)
     if not rows:
         return title, _missing("the DEM ladder needs one scenario with DEM data at the paper level and at least one "
@@ -43,9 +46,12 @@ def dem_ladder(results: dict[str, Any], out_dir: Path) -> tuple[str, str]:
     png = out_dir / "figures" / "dem_ladder.png"
     figures.plot_ladder(png, rows)
     cols = ["scenario", "engine", "level", "quantity", "value", "se", "paper", "difference", "sigma", "rel_difference",
-            "wall_s", "particle_steps", "status"]
+            "wall_s", "particle_steps", "status", "avg_window"]
     return title, ("<p>Each level's difference from the paper level; error bar σ = (se² + se_paper²)^½ from "
-                   "block-averaging standard errors. Core: between 3 d above the base and 3 d below the surface.</p>"
+                   "block-averaging standard errors. Core: between 3 d above the base and 3 d below the surface. "
+                   "<code>avg_window</code>: the level's averaging window tested as a whole (data-set table): "
+                   "where it is <code>drifting</code>, the difference includes the drift, not only the level's "
+                   "physics.</p>"
                    + report.figure_html(png, "Relative difference from the paper level against wall time and "
                                         "particle-steps.", out_dir) + report.table_html(rows, cols, "status"))
 
@@ -143,8 +149,10 @@ def engine_agreement_committed(results: dict[str, Any], out_dir: Path) -> tuple[
                                                                                      for x in rows})
     return title, ("<p>Each pair's runs and where they started (a state exported from one engine and imported by "
                    f"the other keeps the particles, the contacts start afresh): {html.escape(starts)}. Each run "
-                   "passed its own steady-state test before averaging. z = Δ/σ, σ = (se_A² + se_B²)^½; agree: "
-                   "|z| ≤ 3.</p>"
+                   "passed its own steady-state test before averaging; <code>window_&lt;engine&gt;</code>: its "
+                   "averaging window tested as a whole (steady / drifting / open, as in the data-set table: "
+                   "a drifting window's means describe its middle, not a steady state). z = Δ/σ, "
+                   "σ = (se_A² + se_B²)^½; agree: |z| ≤ 3.</p>"
                    + report.table_html(rows, _cols(rows, ("level", "scenario", "quantity", "steady")))
                    + _engine_profiles(out_dir, ea.get("profiles") or {})
                    + "<h3>Cost of the paired runs</h3><p><code>steps_per_s</code>: the run's total, over whatever "

@@ -49,8 +49,9 @@ def engine_agreement(dems: dict[str, dict[str, Any]]) -> dict[str, Any]:
 
 def committed_engine_agreement(results_root=None) -> dict[str, Any]:
     """`engine_agreement` for every level and scenario of the committed data set with entries
-    (and w = 1 profiles) from both engines: {"rows", "cost"}, each row with ``level`` and
-    ``scenario`` added, and "profiles": {(level, scenario): {engine: w = 1 profile}}."""
+    (and w = 1 profiles) from both engines: {"rows", "cost"}, each row with ``level``, ``scenario``
+    and ``window_<engine>`` (each run's averaging window: steady / drifting / open,
+    `dem_dataset.window_drift`) added, and "profiles": {(level, scenario): {engine: w = 1 profile}}."""
     from . import dem_dataset
 
     root = dem_dataset.RESULTS_DIR if results_root is None else results_root
@@ -58,15 +59,18 @@ def committed_engine_agreement(results_root=None) -> dict[str, Any]:
     for fid, eng, sid in dem_dataset.list_entries(root):
         e = dem_dataset.load_entry(root, fid, eng, sid)
         if e is not None and "w1" in e.profiles:
+            w = dem_dataset.window_drift(e.energy, e.provenance.get("t_end"), e.status.get("t_averaged"), fid)
             groups.setdefault((fid, sid), {})[eng] = {"profile": e.profiles["w1"], **e.status,
                                                       "ranks": e.provenance.get("engine_threads"),
-                                                      "segments": e.provenance.get("segments")}
+                                                      "segments": e.provenance.get("segments"),
+                                                      "window": w["avg_window_verdict"]}
     out: dict[str, Any] = {"rows": [], "cost": [], "profiles": {}}
     for (fid, sid), dems in sorted(groups.items()):
         if len(dems) == 2:
             ea = engine_agreement(dems)
-            for k in ("rows", "cost"):
-                out[k] += [{"level": fid, "scenario": sid, **r} for r in ea[k]]
+            windows = {f"window_{e}": d["window"] for e, d in sorted(dems.items())}
+            out["rows"] += [{"level": fid, "scenario": sid, **r, **windows} for r in ea["rows"]]
+            out["cost"] += [{"level": fid, "scenario": sid, **r} for r in ea["cost"]]
             out["profiles"][(fid, sid)] = {e: d["profile"] for e, d in sorted(dems.items())}
     return out
 

@@ -1,6 +1,7 @@
 """Unit tests of the validation layer: cache integrity, region errors, μ_w fit, claims verdicts."""
 
 import json
+import shutil
 
 import numpy as np
 import pytest
@@ -218,7 +219,7 @@ def test_cached_continuum_result_keeps_basal_stress(tmp_path, monkeypatch):
 
 
 # ---------------------------------------------------------------- committed DEM data set
-def _fake_entry(root, fidelity, sid, nu, T, u, se=0.01, engine="lammps", wall=100.0, steps=1000):
+def _fake_entry(root, fidelity, sid, nu, T, u, se=0.01, engine="lammps", wall=100.0, steps=1000, **prov_extra):
     """A committed-format entry with flat core profiles of known values (manifest written last)."""
     import pandas as pd
 
@@ -237,7 +238,7 @@ def _fake_entry(root, fidelity, sid, nu, T, u, se=0.01, engine="lammps", wall=10
     for _, (_, _, fname) in dem_dataset.WIDTHS.items():
         df.to_csv(d / fname, index=False)
         names.append(fname)
-    prov = {"scenario": sid, "engine": engine, "effective_scenario": {"n_flowing": 100}, "steps": steps}
+    prov = {"scenario": sid, "engine": engine, "effective_scenario": {"n_flowing": 100}, "steps": steps, **prov_extra}
     (d / "provenance.json").write_text(json.dumps(prov))
     (d / "status.json").write_text(json.dumps({"status": "ok", "wall_s": wall, "steps": steps}))
     write_manifest(d, dem_dataset.entry_key(prov), {"cg_code": "test"}, names + ["provenance.json", "status.json"])
@@ -296,6 +297,43 @@ def test_dem_ladder_differences_from_the_paper_level(tmp_path):
     assert q["nu_core"]["wall_s"] == 300.0 and q["nu_core"]["particle_steps"] == 100 * 10**5
     cost = stage_cost.ladder_cost_rows(rows)
     assert [r["value"] for r in cost] == ["quick"] and cost[0]["error"] == pytest.approx(0.2)
+    # without runs it continues, a level's cost is its own run's
+    assert q["nu_core"]["wall_s_chain"] == 300.0 and q["nu_core"]["particle_steps_chain"] == 100 * 10**5
+
+
+def test_a_level_averaged_again_from_its_own_end_state_costs_both_runs(tmp_path):
+    """A run continued from the end state of a run of the same scene, level and engine is that flow
+    continued: the ladder and the cost table count both runs (`harness.dem.cost.chain_cost`); the
+    export fills the start's cost in from the committed entry it replaces (matched by end time)."""
+    from types import SimpleNamespace
+
+    from validation import dem_dataset, stage_cost
+    from validation.config import ValidateConfig
+
+    _fake_entry(tmp_path, "paper", "en0.7-th26", 0.55, 0.10, 8.0, se=0.003, wall=3000.0, steps=10**6)
+    start = _fake_entry(tmp_path, "quick", "en0.7-th26", 0.56, 0.12, 7.0, wall=300.0, steps=10**5, t_end=400.0,
+                        wall_s=300.0)
+    again = {"scenario": "en0.7-th26", "engine": "lammps", "fidelity": {"name": "quick"}, "steps": 4 * 10**4,
+             "wall_s": 100.0, "start_from": {"scenario": "en0.7-th26", "fidelity": "quick", "t": 400.0}}
+    got = dem_dataset._with_start_cost(again, tmp_path)
+    assert (got["chain_steps"], got["chain_wall_s"]) == (14 * 10**4, 400.0)
+    assert got["start_from"]["steps"] == 10**5 and "at export" in got["start_from"]["cost_source"]
+    # another end time is another run (not the entry's state); another scene is a choice of start, not cost
+    assert "chain_steps" not in dem_dataset._with_start_cost(dict(again, start_from={**again["start_from"], "t": 1.0}),
+                                                             tmp_path)
+    other = dict(again, start_from={**again["start_from"], "scenario": "en0.6-th26"})
+    assert dem_dataset._with_start_cost(other, tmp_path) == other  # no such entry: unchanged
+    # the ladder and the cost table count the chain; the run's own cost stays in wall_s
+    shutil.rmtree(start)
+    _fake_entry(tmp_path, "quick", "en0.7-th26", 0.56, 0.12, 7.0, wall=100.0, steps=4 * 10**4,
+                chain_steps=14 * 10**4, chain_wall_s=400.0)
+    cfg = ValidateConfig(results_root=tmp_path, dem_root=tmp_path / "none", cache_root=tmp_path / "cache")
+    sc = SimpleNamespace(id="en0.7-th26", sidewalls=False, lz=60.0)
+    rows = stage_cost.dem_ladder(Cache(tmp_path / "cache"), [sc], ("quick", "paper"), cfg)
+    q = {r["quantity"]: r for r in rows if r["level"] == "quick"}
+    assert q["nu_core"]["wall_s"] == 100.0 and q["nu_core"]["wall_s_chain"] == 400.0
+    assert q["nu_core"]["particle_steps_chain"] == 100 * 14 * 10**4
+    assert stage_cost.ladder_cost_rows(rows)[0]["wall_s"] == 400.0
 
 
 # ---------------------------------------------------------------- new claims rows

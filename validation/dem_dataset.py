@@ -330,6 +330,28 @@ def _last_checkpoint(run_dir: Path) -> Path | None:
     return cks[-1] if cks else None
 
 
+def _with_start_cost(prov: dict[str, Any], dest: str | Path) -> dict[str, Any]:
+    """The provenance with its start's cost (`harness.dem.cost.start_cost`) and its chain cost
+    (`harness.dem.cost.chain_cost`) filled in from the committed entry it started from, for a run
+    that adopted its start before the lifecycle recorded that cost: the entry of the start's level,
+    engine and scenario whose end time is the start's t (exported before this run replaces it)."""
+    from harness.dem import cost
+
+    s = prov.get("start_from")
+    if not s or s.get("chain_steps") is not None or None in (s.get("t"), s.get("fidelity"), s.get("scenario")):
+        return prov
+    e = load_entry(dest, s.get("fidelity"), s.get("engine", prov.get("engine", "yade")), s.get("scenario"))
+    t_end = (e.provenance.get("t_end") if e is not None else None)
+    if t_end is None or not math.isclose(float(t_end), float(s["t"]), rel_tol=1e-9, abs_tol=1e-6):
+        return prov
+    s = dict(s, **cost.start_cost(e.provenance), cost_source="the committed entry it started from, at export")
+    out = dict(prov, start_from=s)
+    out["chain_steps"], out["chain_wall_s"] = cost.chain_cost(prov.get("steps"), prov.get("wall_s"), s,
+                                                              prov.get("scenario"), (prov.get("fidelity") or {}).get("name"),
+                                                              prov.get("engine", "yade"))
+    return out
+
+
 def export_run(run_dir: str | Path, dest: str | Path = RESULTS_DIR, log: Callable[[str], None] = print) -> Path:
     """Export the finished run in ``run_dir`` to ``dest/dem_<fidelity>/<engine>/<scenario>/``.
 
@@ -372,7 +394,9 @@ def export_run(run_dir: str | Path, dest: str | Path = RESULTS_DIR, log: Callabl
         if len(lay):
             atomic_write_text(stage / LAYERING_FILE, lay.to_csv(index=False, float_format="%.6g"))
             names.append(LAYERING_FILE)
-        for f in ("provenance.json", "status.json", "energy.csv"):
+        atomic_write_text(stage / "provenance.json", json.dumps(_with_start_cost(prov, dest), indent=2) + "\n")
+        names.append("provenance.json")
+        for f in ("status.json", "energy.csv"):
             if (run_dir / f).exists():
                 shutil.copyfile(run_dir / f, stage / f)
                 names.append(f)

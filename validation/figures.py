@@ -240,15 +240,17 @@ def plot_cost(path: Path, rows: Sequence[Mapping[str, Any]]) -> list[Path]:
 @_styled
 def plot_ladder(path: Path, rows: Sequence[Mapping[str, Any]]) -> list[Path]:
     """DEM fidelity ladder: |level − paper level| of each quantity, relative to the paper value,
-    with its error bar, against the level's wall time and particle-steps (two panels, log–log)."""
+    with its error bar, against the level's wall time and particle-steps (two panels, log–log),
+    counted with the runs each level's run continues (``wall_s_chain``, ``particle_steps_chain``)."""
     df = pd.DataFrame(list(rows), columns=["scenario", "engine", "level", "quantity", "value", "se", "paper",
                                            "paper_se", "difference", "sigma", "rel_difference", "wall_s",
-                                           "particle_steps", "status"])
+                                           "particle_steps", "wall_s_chain", "particle_steps_chain", "status"])
     fig, axes = _subplots(1, 2, figsize=(8.4, 3.4), sharey=True)
     d = df[df["level"] != "paper"].copy()
     d["abs_rel"] = pd.to_numeric(d["rel_difference"], errors="coerce").abs()
     d["rel_sigma"] = pd.to_numeric(d["sigma"], errors="coerce") / pd.to_numeric(d["paper"], errors="coerce").abs()
-    for ax, xcol, xlab in zip(axes, ("wall_s", "particle_steps"), ("wall time of the run (s)", "particle-steps")):
+    for ax, xcol, xlab in zip(axes, ("wall_s_chain", "particle_steps_chain"),
+                              ("wall time of the level's run (s)", "particle-steps")):
         for k, ((sid, eng, q), g) in enumerate(d.groupby(["scenario", "engine", "quantity"])):
             g = g[(pd.to_numeric(g[xcol], errors="coerce") > 0) & (g["abs_rel"] > 0)].sort_values(xcol)
             if g.empty:

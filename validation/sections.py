@@ -46,9 +46,12 @@ def dem_ladder(results: dict[str, Any], out_dir: Path) -> tuple[str, str]:
     png = out_dir / "figures" / "dem_ladder.png"
     figures.plot_ladder(png, rows)
     cols = ["scenario", "engine", "level", "quantity", "value", "se", "paper", "difference", "sigma", "rel_difference",
-            "wall_s", "particle_steps", "status", "avg_window"]
+            "wall_s", "particle_steps", "wall_s_chain", "particle_steps_chain", "status", "avg_window"]
     return title, ("<p>Each level's difference from the paper level; error bar σ = (se² + se_paper²)^½ from "
                    "block-averaging standard errors. Core: between 3 d above the base and 3 d below the surface. "
+                   "<code>wall_s_chain</code>, <code>particle_steps_chain</code>: the cost with the runs the "
+                   "level's run continues (a flow averaged again from its own end state; a start from another "
+                   "level or scene is not counted, see the data-set table's <code>start</code>), plotted. "
                    "<code>avg_window</code>: the level's averaging window tested as a whole (data-set table): "
                    "where it is <code>drifting</code>, the difference includes the drift, not only the level's "
                    "physics.</p>"

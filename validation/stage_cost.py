@@ -70,7 +70,9 @@ def dem_ladder(cache: Cache, scenarios: list, levels: Iterable[str], cfg: Valida
     """One row per (scenario, level, quantity) with DEM data at that level and at the paper level.
 
     Row: value, se, the paper level's value and se, ``difference`` (level − paper), its error bar
-    ``sigma`` = sqrt(se² + se_paper²), wall_s and particle_steps of the level's run.
+    ``sigma`` = sqrt(se² + se_paper²), wall_s and particle_steps of the level's run, and
+    ``wall_s_chain``/``particle_steps_chain``: the same with the runs it continues (a flow averaged
+    again from its own end state, `harness.dem.cost.chain_cost`), what the level's answer cost.
     """
     rows = []
     levels = list(levels)
@@ -93,6 +95,8 @@ def dem_ladder(cache: Cache, scenarios: list, levels: Iterable[str], cfg: Valida
                                  paper=pv, paper_se=pse, difference=diff, sigma=sig,
                                  rel_difference=diff / abs(pv) if pv else float("nan"),
                                  wall_s=r.get("wall_s"), particle_steps=r.get("particle_steps"),
+                                 wall_s_chain=r.get("wall_s_chain") or r.get("wall_s"),
+                                 particle_steps_chain=r.get("particle_steps_chain") or r.get("particle_steps"),
                                  status=r.get("status")))
     return rows
 
@@ -109,8 +113,8 @@ def ladder_cost_rows(ladder: list[dict[str, Any]]) -> list[dict[str, Any]]:
     out = []
     for (sid, eng, lev), rs in by.items():
         errs = [abs(r["rel_difference"]) for r in rs if r["rel_difference"] is not None and math.isfinite(r["rel_difference"])]
-        out.append(dict(route=f"DEM {eng}", knob="fidelity", value=lev, wall_s=rs[0]["wall_s"],
-                        particle_steps=rs[0]["particle_steps"], error=max(errs) if errs else float("nan"),
+        out.append(dict(route=f"DEM {eng}", knob="fidelity", value=lev, wall_s=rs[0]["wall_s_chain"],
+                        particle_steps=rs[0]["particle_steps_chain"], error=max(errs) if errs else float("nan"),
                         error_kind=f"max rel. diff. of core nu, T, u and u_b vs {LADDER_REFERENCE} level",
                         status=rs[0]["status"], case=sid))
     return out

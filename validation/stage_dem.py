@@ -99,6 +99,10 @@ def _from_status(status: dict[str, Any], prov: dict[str, Any]) -> dict[str, Any]
     out["t_end"] = prov.get("t_end")
     if out["n_flowing"] and out["steps"]:
         out["particle_steps"] = float(out["n_flowing"]) * float(out["steps"])
+    # with the runs it continues (same scenario, level, engine: `harness.dem.cost.chain_cost`)
+    out["wall_s_chain"] = prov.get("chain_wall_s", out["wall_s"])
+    chain = prov.get("chain_steps", out["steps"])
+    out["particle_steps_chain"] = float(out["n_flowing"]) * float(chain) if out["n_flowing"] and chain else None
     return out
 
 

@@ -136,3 +136,35 @@ def format_seconds(s: float | None) -> str:
     if s is None:
         return "unknown"
     return f"{s / 3600:.1f} h" if s > 5400 else f"{s / 60:.0f} min" if s > 90 else f"{s:.0f} s"
+
+
+def chain_cost(steps: float, wall_s: float, start_from: dict | None, scenario: str, fidelity: str,
+               engine: str) -> tuple[float, float]:
+    """(steps, wall_s) of a run together with the runs it continues: a run started from the end
+    state of a run of the *same* scenario, level and engine is that flow continued (e.g. averaged
+    again after a drifting window), so its cost is its own plus the start's chain (``start_from``'s
+    ``chain_steps``/``chain_wall_s``, recorded when it was adopted or at export). A start from
+    another scenario, level or engine is a choice of initial state, not part of this flow's cost.
+    Units: steps and wall-clock seconds.
+
+    >>> chain_cost(10, 2.0, {"scenario": "a", "fidelity": "paper", "chain_steps": 5, "chain_wall_s": 1.0},
+    ...            "a", "paper", "lammps")
+    (15, 3.0)
+    >>> chain_cost(10, 2.0, {"scenario": "b", "fidelity": "paper", "chain_steps": 5, "chain_wall_s": 1.0},
+    ...            "a", "paper", "lammps")
+    (10, 2.0)
+    """
+    s = start_from or {}
+    same = (s.get("scenario") == scenario and s.get("fidelity") == fidelity
+            and s.get("engine", engine) == engine and s.get("chain_steps") is not None)
+    if not same:
+        return steps, wall_s
+    return steps + s["chain_steps"], wall_s + float(s.get("chain_wall_s") or 0.0)
+
+
+def start_cost(start_prov: dict) -> dict:
+    """What a run records of the run it starts from: that run's own steps and wall_s and its
+    chain (`chain_cost`), from the start's provenance."""
+    st, w = start_prov.get("steps"), start_prov.get("wall_s")
+    return {"steps": st, "wall_s": w, "chain_steps": start_prov.get("chain_steps", st),
+            "chain_wall_s": start_prov.get("chain_wall_s", w)}

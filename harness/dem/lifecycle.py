@@ -37,7 +37,7 @@ import numpy as np
 from continuum.fileio import atomic_write_json, atomic_write_text, git_revision, json_clean
 
 from . import fidelity as fid_mod
-from . import chunks, order, profiles, steady
+from . import chunks, cost, order, profiles, steady
 from .contact import ContactParameters
 from .engine import Engine, logged_threads
 
@@ -437,7 +437,7 @@ class _Run:
         if not ck.exists() or _sha256(ck) != sst["checkpoint_sha256"]:
             return f"start_from {sid}/{fname}: its checkpoint is missing or corrupted"
         self.ckdir.mkdir(parents=True, exist_ok=True)
-        origin = {"scenario": sid, "fidelity": fname, "t": sst["t"]}
+        origin = {"scenario": sid, "fidelity": fname, "t": sst["t"], **cost.start_cost(prov)}
         if src_engine.name != self.engine.name:
             dst = self.ckdir / "import_state.npz"
             try:
@@ -768,6 +768,8 @@ class _Run:
             "host": platform.node(), "python": sys.version.split()[0],
             "written": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
         }
+        prov["chain_steps"], prov["chain_wall_s"] = cost.chain_cost(st["steps"], st["wall_s"], st.get("start_from"),
+                                                                    self.sc.id, self.fid.name, self.engine.name)
         prov["averaging_parts"] = {"chunks": [[c.i0, c.i1] for c in parts], "snapshots": len(snaps)}
         prov["base_mean_edge_gap_delaunay"] = st.get("base_gap") if st.get("base_gap") is not None \
             else self.base_gap(st)

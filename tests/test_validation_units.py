@@ -605,3 +605,19 @@ def test_wall_fit_on_sigma_zz_recovers_mu_w_when_normal_stresses_differ():
     assert f["mu_w_szz"] == pytest.approx(mu_w, abs=1e-9)
     assert f["szz_over_p"] == pytest.approx(1.05)
     assert f["mu_w"] < 0.0  # s/p = 1.05 x (tan theta - ...) lies above tan theta in the core
+
+
+def test_two_windows_of_the_same_flow_are_compared_in_units_of_their_errors(tmp_path):
+    """A named set's entry repeating a main entry (same level, engine, scene: another averaging window
+    of the same flow) is compared with it quantity by quantity, z = Δ/(se_main² + se_repeat²)^½."""
+    from validation import dem_dataset, stage_compare
+
+    _fake_entry(tmp_path, "paper", "en0.7-th26", 0.55, 0.10, 8.0, se=0.003)
+    _fake_entry(tmp_path / dem_dataset.VARIANTS_DIR / "earlier_window", "paper", "en0.7-th26", 0.56, 0.10, 8.0,
+                se=0.004)
+    _fake_entry(tmp_path / dem_dataset.VARIANTS_DIR / "other", "paper", "en0.6-th26", 0.5, 0.1, 8.0)  # no main entry
+    rows = stage_compare.window_repeats(tmp_path)["rows"]
+    assert {(r["set"], r["scenario"]) for r in rows} == {("earlier_window", "en0.7-th26")}
+    nu = next(r for r in rows if r["quantity"] == "nu_core")
+    assert (nu["main"], nu["repeat"]) == pytest.approx((0.55, 0.56))
+    assert nu["z"] == pytest.approx(-0.01 / 0.005)  # (0.003² + 0.004²)^½ = 0.005

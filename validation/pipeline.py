@@ -199,6 +199,7 @@ def _sweep(ids: list[str] | None, cfg: ValidateConfig, cache_only: bool,
         [sc.id for sc in everything], cfg.fidelity, cfg.engines, cfg.results_root)}, cfg.log).get("variants", {})
     results["engine_agreement_committed"] = guard("engine_agreement_committed", "all",
                                                   lambda: cmpr.committed_engine_agreement(cfg.results_root), cfg.log)
+    results["window_repeats"] = guard("window_repeats", "all", lambda: cmpr.window_repeats(cfg.results_root), cfg.log)
     results["engine_agreement_provisional"] = guard("engine_agreement_provisional", "all",
                                                     lambda: cmpr.provisional_engine_agreement(cfg.results_root), cfg.log)
     return results

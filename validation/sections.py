@@ -158,6 +158,7 @@ def engine_agreement_committed(results: dict[str, Any], out_dir: Path) -> tuple[
                    "σ = (se_A² + se_B²)^½; agree: |z| ≤ 3.</p>"
                    + report.table_html(rows, _cols(rows, ("level", "scenario", "quantity", "steady")))
                    + _engine_profiles(out_dir, ea.get("profiles") or {})
+                   + _window_repeats(results, out_dir)
                    + "<h3>Cost of the paired runs</h3><p><code>steps_per_s</code>: the run's total, over whatever "
                    "ran beside it on the machine; <code>avg_steps_per_s</code>: median over the run's averaging "
                    "segments (the steady flow) run with <code>ranks</code> threads (YADE) or MPI ranks (LAMMPS). "
@@ -165,6 +166,23 @@ def engine_agreement_committed(results: dict[str, Any], out_dir: Path) -> tuple[
                    "ratio is the paired benchmark's (<code>benchmarks/bench_lammps.py</code>: the engines "
                    "alternate on the same scene).</p>"
                    + report.table_html(cost, _cols(cost, ("level", "scenario", "engine"))) + prov)
+
+
+def _window_repeats(results: dict[str, Any], out_dir: Path) -> str:
+    """The same flow over two averaging windows (`validation.stage_compare.window_repeats`)."""
+    rows = (results.get("window_repeats") or {}).get("rows") or []
+    report.write_table(out_dir, "window_repeats", rows)
+    if not rows:
+        return ""
+    return ("<h3>The same flow, two averaging windows: a test of the error bars</h3><p>An entry of a named set "
+            "that repeats a main entry's level, engine and scene over another averaging window of the same "
+            "flow (e.g. <code>earlier_window</code>: the run's first window, kept when it was averaged again). "
+            "Two windows of one steady flow differ only by noise, so z = Δ/σ with σ from both windows' "
+            "block-averaging standard errors tests those errors themselves: |z| ≤ 3 is expected, much "
+            "larger |z| would mean the s.e. miss a long correlation. <code>main</code>: the main entry, "
+            "<code>repeat</code>: the set's; <code>t_*</code>: their windows (d/g)<sup>½</sup>; "
+            "<code>window_*</code>: their verdicts.</p>"
+            + report.table_html(rows, _cols(rows, ("set", "level", "engine", "scenario", "quantity"))))
 
 
 #: How the report names the DEM engines.

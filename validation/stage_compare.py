@@ -10,6 +10,7 @@ of the DEM-side analyses lives in the coarse-graining layer (`harness.energy_bud
 from __future__ import annotations
 
 import math
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -73,6 +74,36 @@ def committed_engine_agreement(results_root=None) -> dict[str, Any]:
             out["cost"] += [{"level": fid, "scenario": sid, **r} for r in ea["cost"]]
             out["profiles"][(fid, sid)] = {e: d["profile"] for e, d in sorted(dems.items())}
     return out
+
+
+def window_repeats(results_root=None) -> dict[str, Any]:
+    """The same flow over two averaging windows: each entry of a named set of the data set
+    (``variants/<set>/dem_<level>/<engine>/<scenario>``) whose level, engine and scenario has a main
+    entry too, against it (`harness.dem.agreement.agreement_table`, z = Δ/σ). Two windows of one
+    steady flow differ only by noise, so |z| ≤ 3 here tests the block-averaging standard errors
+    themselves (too small an estimate shows as large z). {"rows": each row adds ``set``, ``level``,
+    ``engine``, ``scenario``, the two windows' ``t_main``/``t_repeat`` ([start, end] (d/g)^½) and verdicts
+    ``window_main``/``window_repeat`` (`dem_dataset.window_drift`); the values are ``main`` and ``repeat``}."""
+    from harness.dem import agreement
+
+    from . import dem_dataset
+
+    root = Path(dem_dataset.RESULTS_DIR if results_root is None else results_root)
+    rows: list[dict[str, Any]] = []
+    for set_dir in sorted((root / dem_dataset.VARIANTS_DIR).glob("*")):
+        for fid, eng, sid in dem_dataset.list_entries(set_dir) if set_dir.is_dir() else []:
+            a, b = dem_dataset.load_entry(root, fid, eng, sid), dem_dataset.load_entry(set_dir, fid, eng, sid)
+            if a is None or b is None or "w1" not in a.profiles or "w1" not in b.profiles:
+                continue
+            extra = {"set": set_dir.name, "level": fid, "engine": eng, "scenario": sid}
+            for key, e in (("main", a), ("repeat", b)):
+                t_end, t_avg = e.provenance.get("t_end"), e.status.get("t_averaged")
+                extra[f"t_{key}"] = (f"[{float(t_end) - float(t_avg):.0f}, {float(t_end):.0f}]"
+                                     if t_end is not None and t_avg else None)
+                extra[f"window_{key}"] = dem_dataset.window_drift(e.energy, t_end, t_avg, fid)["avg_window_verdict"]
+            rows += [{**extra, **r} for r in agreement.agreement_table({"main": a.profiles["w1"],
+                                                                       "repeat": b.profiles["w1"]})]
+    return {"rows": rows}
 
 
 def provisional_engine_agreement(results_root=None) -> dict[str, Any]:

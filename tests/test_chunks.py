@@ -412,6 +412,10 @@ def test_the_data_set_says_whether_the_averaging_window_itself_drifts(tmp_path):
             assert d["avg_window_verdict"] == "drifting"  # ~9.5 % shown beyond the 1 % tolerance
         else:
             assert d["avg_window_verdict"] in ("steady", "open")
+            # AR(1) with phi = 0.95 at 0.2 apart: tau = 0.2 (1 + phi)/(1 - phi) = 7.8 (d/g)^1/2. Blocking of
+            # 2500 samples (64 tau; after a quadratic detrend) falls short of its plateau and underestimates
+            # it (median 4.8 over 20 seeds): a positive tau of the right order, not the exact one
+            assert 2.0 < d["avg_ke_tau"] < 10.0
     assert dem_dataset.window_drift(None, 600.0, 500.0, "paper")["avg_ke_drift"] is None
 
 

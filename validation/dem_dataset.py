@@ -537,11 +537,14 @@ def window_drift(e: pd.DataFrame | None, t_end: float | None, t_averaged: float 
     over the whole window [t_end − t_averaged, t_end] of the energy series ``e`` (t, KE, h) at the
     level's ``steady_tol``: ``avg_ke_drift`` and ``avg_ke_drift_ci``, KE's drift over the window
     (fitted trend × length) and its 90 % half-width, both relative to the mean KE;
-    ``avg_window_verdict``, the window's class (steady / drifting / open) and ``avg_window_steady``,
-    whether it is steady. None where the run did not average or has no series."""
+    ``avg_window_verdict``, the window's class (steady / drifting / open), ``avg_window_steady``,
+    whether it is steady, and ``avg_ke_tau``, KE's correlation time over the window ((d/g)^½, after
+    removing a quadratic trend; `harness.dem.steady.correlation_time`). None where the run did not
+    average or has no series."""
     from harness.dem import fidelity, steady
 
-    none = {"avg_ke_drift": None, "avg_ke_drift_ci": None, "avg_window_steady": None, "avg_window_verdict": None}
+    none = {"avg_ke_drift": None, "avg_ke_drift_ci": None, "avg_window_steady": None, "avg_window_verdict": None,
+            "avg_ke_tau": None}
     if not t_averaged or t_end is None or e is None:
         return none
     w = e[e["t"] >= float(t_end) - float(t_averaged) - 1e-9]
@@ -553,7 +556,7 @@ def window_drift(e: pd.DataFrame | None, t_end: float | None, t_averaged: float 
     rec = v["series"].get("KE") or {}
     return {"avg_ke_drift": rec.get("drift"), "avg_ke_drift_ci": rec.get("ci_half"),
             "avg_window_steady": None if v["verdict"] is None else v["verdict"] == "steady",
-            "avg_window_verdict": v["verdict"]}
+            "avg_window_verdict": v["verdict"], "avg_ke_tau": rec.get("tau")}
 
 
 def catalog(results_root: str | Path = RESULTS_DIR) -> dict[str, Any]:

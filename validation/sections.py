@@ -115,7 +115,9 @@ def dem_data_set(results: dict[str, Any], out_dir: Path) -> tuple[str, str]:
             "drifts through its average. <code>steady</code>: a drift beyond the test's resolution is ruled "
             "out (<code>avg_window_steady</code>); <code>drifting</code>: KE or h is shown to drift by more "
             "than the tolerance (one-sided level 0.01), so the entry's means describe the window's middle, "
-            "not a steady state; <code>open</code>: the window is too noisy to tell. Runs since this test "
+            "not a steady state; <code>open</code>: the window is too noisy to tell; <code>avg_ke_tau</code>: "
+            "KE's correlation time over the window (a window of fewer than ~10 of them tells a slow wander "
+            "from a drift poorly). Runs since this test "
             "was added start their averaging again once when the window drifts (<code>avg_restarts</code> "
             "in the provenance) and name the verdict in their message.</p>"
             + report.table_html(rows, _cols(rows, ("set", "level", "engine", "scenario", "status")), "status"))

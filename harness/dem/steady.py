@@ -203,8 +203,8 @@ def window_verdict(t, series: dict[str, np.ndarray], tol: float, n_blocks: int =
       ~10 % of cases, at 0.01 in ~1 %, tests/test_steady.py);
     - ``open``: neither (the window is too noisy to tell).
 
-    Returns {"verdict", "reason", "tol", "span", "series": {name: {"drift", "ci_half", "resolution"}}}
-    (drift, ci_half relative to the series' mean); ``verdict`` None when the window is too short
+    Returns {"verdict", "reason", "tol", "span", "series": {name: {"drift", "ci_half", "resolution", "tau"}}}
+    (drift, ci_half relative to the series' mean; tau its correlation time, (d/g)^½); ``verdict`` None when the window is too short
     to test (the reason says why).
 
     >>> import numpy as np
@@ -229,7 +229,7 @@ def window_verdict(t, series: dict[str, np.ndarray], tol: float, n_blocks: int =
     for name, rec in v.series.items():
         m = abs(rec["mean"]) or float("inf")
         d, h = rec["drift"] / m, rec["ci_half"] / m
-        out["series"][name] = {"drift": d, "ci_half": h, "resolution": rec["resolution"]}
+        out["series"][name] = {"drift": d, "ci_half": h, "resolution": rec["resolution"], "tau": rec["tau"]}
         if abs(d) - strict * h > tol:
             drifts.append(f"{name} drifts {d:+.2%} +- {h:.2%} over {span:.4g} (d/g)^1/2")
     if drifts:

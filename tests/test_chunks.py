@@ -253,6 +253,9 @@ def test_an_export_of_chunks_from_an_earlier_cg_says_so(tmp_path):
     dem_dataset.export_run(run, tmp_path / "results", log=lambda m: None)
     e = dem_dataset.load_entry(tmp_path / "results", "paper", "yade", "en0.7-th26")
     assert e.cg_code == "mixed:" + ",".join(sorted(["0123456789abcdef", now]))  # the report: "earlier CG version"
+    # the entry keeps the window's slab series (chunk + snapshots after it): its core errors can be redone
+    assert e.series is not None and len(e.series["t"]) == e.profiles["w1"].attrs["n_snapshots"]
+    assert dem_dataset.series_errors(e)["u_core_tau"] > 0
     (c.path / chunks.META).write_text(json.dumps(meta))
     assert dem_dataset.combined_cg_code([old], False) == "0123456789abcdef"
     assert dem_dataset.combined_cg_code([old, c], True) == "mixed:" + ",".join(sorted(["0123456789abcdef", now]))
@@ -432,3 +435,28 @@ def test_the_committed_engine_pairs_name_each_runs_averaging_window():
         for eng in ("lammps", "yade"):
             assert r[f"window_{eng}"] == cat[(r["level"], eng, r["scenario"])]
             assert r[f"window_{eng}"] in ("steady", "drifting", "open")
+
+
+def test_the_window_s_slab_series_survives_its_snapshots(tmp_path):
+    """A chunk keeps its snapshots' slab profiles, so the export of a window whose first 24 of 40
+    snapshots survive only as a chunk still holds all 40 snapshots' series, equal to the series of all
+    40 (float32: 7 digits); from it the core u's correlation time is measured: the column's mean
+    velocity is an AR(1) of phi = 0.9 per snapshot, 2 (d/g)^1/2 apart (tau = 2 (1 + phi)/(1 - phi) =
+    38 (d/g)^1/2), so 40 snapshots hold ~2 tau and blocking cannot reach its plateau."""
+    from harness.dem import profiles as slab
+    from validation import dem_dataset
+
+    run = _run_dir(tmp_path, 40, phi=0.9)
+    whole = slab.slab_series(sorted((run / "snapshots").glob("snap_*.npz")))
+    dem_dataset.reduce_to_chunk(run, upto=24, log=lambda m: None)
+    for i in range(24):
+        (run / "snapshots" / f"snap_{i:06d}.npz").unlink()
+    got = dem_dataset.window_series(run)
+    assert got["u"].shape == whole["u"].shape == (40, len(whole["z"]))
+    np.testing.assert_allclose(got["t"], 100.0 + 2.0 * np.arange(40))
+    np.testing.assert_allclose(got["u"], whole["u"], rtol=1e-6, equal_nan=True)
+    c = slab.core_series(got)
+    assert c["u_converged"] is False and c["u_tau"] > 4.0  # the slow mean velocity shows, underestimated
+    # a chunk written before series were kept leaves a gap: no series rather than a partial one
+    (next((run / chunks.CHUNK_DIR).iterdir()) / chunks.SERIES).unlink()
+    assert dem_dataset.window_series(run) is None

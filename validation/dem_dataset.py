@@ -272,10 +272,30 @@ def reduce_to_chunk(run_dir: str | Path, upto: int | None = None, log: Callable[
     def files_of(stage: Path) -> None:
         write_profiles(stage, frames)
         (stage / chunks.SLAB).write_text(json.dumps(slab.slab_stats(paths)) + "\n")
+        np.savez_compressed(stage / chunks.SERIES, **slab.slab_series(paths))
 
     c = chunks.write_chunk(run_dir, at, i1, meta, files_of)
     log(f"{run_dir}: snapshots [{at}, {i1}) (t {meta['t_first']:.1f}-{meta['t_last']:.1f}) kept as {c.path.name}")
     return c
+
+
+#: File of an entry holding its window's per-snapshot slab profiles (`harness.dem.profiles.slab_series`).
+SERIES_FILE = "slab_series.npz"
+
+
+def window_series(run_dir: str | Path) -> dict[str, np.ndarray] | None:
+    """The slab series (`harness.dem.profiles.slab_series`) of a run's whole averaging window: of its
+    partial averages (each keeps its own) and the snapshots after them; None when a partial
+    average written before series were kept leaves a gap (a partial series would pass for the window)."""
+    from harness.dem import profiles as slab
+
+    parts, snaps = window(run_dir)
+    got = [c.series() for c in parts]
+    if any(g is None for g in got) or not (got or snaps):
+        return None
+    if snaps:
+        got.append(slab.slab_series(snaps))
+    return slab.join_series(got)
 
 
 def combined_cg_code(parts, with_snapshots: bool) -> str:
@@ -340,11 +360,20 @@ def _with_start_cost(prov: dict[str, Any], dest: str | Path) -> dict[str, Any]:
     s = prov.get("start_from")
     if not s or s.get("chain_steps") is not None or None in (s.get("t"), s.get("fidelity"), s.get("scenario")):
         return prov
+    def same_t(t) -> bool:
+        return t is not None and math.isclose(float(t), float(s["t"]), rel_tol=1e-9, abs_tol=1e-6)
+
     e = load_entry(dest, s.get("fidelity"), s.get("engine", prov.get("engine", "yade")), s.get("scenario"))
-    t_end = (e.provenance.get("t_end") if e is not None else None)
-    if t_end is None or not math.isclose(float(t_end), float(s["t"]), rel_tol=1e-9, abs_tol=1e-6):
+    if e is None:
         return prov
-    s = dict(s, **cost.start_cost(e.provenance), cost_source="the committed entry it started from, at export")
+    earlier = e.provenance.get("start_from") or {}
+    if same_t(e.provenance.get("t_end")):
+        s = dict(s, **cost.start_cost(e.provenance), cost_source="the committed entry it started from, at export")
+    elif (same_t(earlier.get("t")) and earlier.get("chain_steps") is not None
+          and e.provenance.get("t_end") == prov.get("t_end")):
+        s = earlier  # this run exported again: its earlier export recorded the start's cost
+    else:
+        return prov
     out = dict(prov, start_from=s)
     out["chain_steps"], out["chain_wall_s"] = cost.chain_cost(prov.get("steps"), prov.get("wall_s"), s,
                                                               prov.get("scenario"), (prov.get("fidelity") or {}).get("name"),
@@ -390,6 +419,10 @@ def export_run(run_dir: str | Path, dest: str | Path = RESULTS_DIR, log: Callabl
             names = write_profiles(stage, profiles)
         elif status.get("status") != "ordered":
             raise ValueError(f"RUN_DIR {run_dir}: no snapshots to coarse-grain")
+        series = window_series(run_dir) if profiles else None
+        if series is not None:
+            np.savez_compressed(stage / SERIES_FILE, **series)
+            names.append(SERIES_FILE)
         lay = layering_history(run_dir, engine)
         if len(lay):
             atomic_write_text(stage / LAYERING_FILE, lay.to_csv(index=False, float_format="%.6g"))
@@ -452,6 +485,15 @@ class Entry:
     def energy(self) -> pd.DataFrame | None:
         p = self.path / "energy.csv"
         return pd.read_csv(p) if p.exists() else None
+
+    @functools.cached_property
+    def series(self) -> dict[str, np.ndarray] | None:
+        """The window's per-snapshot slab profiles (`SERIES_FILE`), for entries exported since they are kept."""
+        p = self.path / SERIES_FILE
+        if not p.exists():
+            return None
+        with np.load(p) as f:
+            return {k: f[k] for k in f.files}
 
 
 def _legacy_dir(results_root: Path, fidelity: str, engine: str, scenario: str) -> Path | None:
@@ -532,6 +574,22 @@ def _cg_core(e: Entry) -> dict[str, float]:
     return {"cg_h": q["h"][0], **{f"cg_{k}": q[k][0] for k in core}, "cg_max_core_relse": max(rel) if rel else None}
 
 
+def series_errors(e: Entry) -> dict[str, Any]:
+    """From the entry's slab series (`Entry.series`): each core field's correlation time
+    (``nu_core_tau``, ``u_core_tau``, ``T_core_tau``, (d/g)^½) and ``core_se_converged``, whether
+    blocking found its plateau for all three (where not, the s.e. is that of its largest blocks
+    and is biased low: a window of fewer than ~20 correlation times). None without a series."""
+    from harness.dem import profiles as slab
+
+    keys = [f"{k}_core_tau" for k in slab.SERIES_FIELDS]
+    if e.series is None:
+        return dict.fromkeys(keys + ["core_se_converged"])
+    c = slab.core_series(e.series)
+    conv = [c[f"{k}_converged"] for k in slab.SERIES_FIELDS]
+    return {**{f"{k}_core_tau": c[f"{k}_tau"] for k in slab.SERIES_FIELDS},
+            "core_se_converged": None if None in conv else all(conv)}
+
+
 def window_drift(e: pd.DataFrame | None, t_end: float | None, t_averaged: float | None, level: str) -> dict[str, Any]:
     """Is the averaging window itself stationary? `harness.dem.steady.window_verdict` of KE and h
     over the whole window [t_end − t_averaged, t_end] of the energy series ``e`` (t, KE, h) at the
@@ -593,7 +651,8 @@ def catalog(results_root: str | Path = RESULTS_DIR) -> dict[str, Any]:
                          "max_core_relse": core.get("max_core_relse") if t_ok else None, "psi_z": layer.get("psi"),
                          "t_ordered": layer.get("t_ordered"), **_cg_core(e), "cg_code": e.cg_code,
                          "cg_current": e.cg_code == today if e.cg_code else None,
-                         **window_drift(e.energy, prov.get("t_end"), st.get("t_averaged"), fid)})
+                         **window_drift(e.energy, prov.get("t_end"), st.get("t_averaged"), fid),
+                         **series_errors(e)})
             series = _layering_series(e)
             if series is not None:
                 lay[f"{sid} {fid} {eng}" + ("" if name == "main" else f" ({name})")] = series

@@ -117,7 +117,12 @@ def dem_data_set(results: dict[str, Any], out_dir: Path) -> tuple[str, str]:
             "than the tolerance (one-sided level 0.01), so the entry's means describe the window's middle, "
             "not a steady state; <code>open</code>: the window is too noisy to tell; <code>avg_ke_tau</code>: "
             "KE's correlation time over the window (a window of fewer than ~10 of them tells a slow wander "
-            "from a drift poorly). Runs since this test "
+            "from a drift poorly); <code>*_core_tau</code> and <code>core_se_converged</code>: from the window's "
+            "per-snapshot slab profiles (kept in entries exported since they are, <code>slab_series.npz</code>), "
+            "each core field's correlation time and whether blocking found its plateau for all three — where "
+            "it did not, the s.e. are those of the largest blocks and biased low (an AR(1) with τ = 60 "
+            "(d/g)<sup>½</sup> sampled as a paper window, 250 snapshots 2 apart: median s.e. 30 % low, "
+            "90 % intervals cover 73 %). Runs since this test "
             "was added start their averaging again once when the window drifts (<code>avg_restarts</code> "
             "in the provenance) and name the verdict in their message.</p>"
             + report.table_html(rows, _cols(rows, ("set", "level", "engine", "scenario", "status")), "status"))

@@ -31,6 +31,9 @@ from typing import Callable
 CHUNK_DIR = "avg_chunks"
 META = "chunk.json"
 SLAB = "slab.json"
+#: Per-snapshot slab profiles of a chunk (`harness.dem.profiles.slab_series`; chunks written since
+#: it was added), so that a window's errors can be estimated again after its snapshots are gone.
+SERIES = "slab_series.npz"
 
 
 @dataclass(frozen=True)
@@ -48,6 +51,16 @@ class Chunk:
 
     def slab(self) -> dict:
         return json.loads((self.path / SLAB).read_text())
+
+    def series(self) -> dict | None:
+        """The chunk's slab series (`SERIES`), or None for a chunk written before it was kept."""
+        import numpy as np
+
+        p = self.path / SERIES
+        if not p.exists():
+            return None
+        with np.load(p) as f:
+            return {k: f[k] for k in f.files}
 
 
 def snapshot_index(path: Path) -> int | None:

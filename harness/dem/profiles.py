@@ -88,7 +88,7 @@ def slab_profiles(snap: Snapshot, dz: float = 1.0, zmax: float = 40.0, dy: float
             T = acc / m / 3.0
     zc = 0.5 * (edges[1:] + edges[:-1])
     h = 2.0 * float(pos[~fixed, 2].mean()) - 1.0
-    return {"z": zc, "nu": nu, "u": u, "T": T, "h": h, "walls": walls}
+    return {"z": zc, "nu": nu, "u": u, "T": T, "h": h, "walls": walls, "t": float(snap.time)}
 
 
 #: Slab profiles of snapshot files already read, by (path, mtime, size, dz): the stopping rule
@@ -128,6 +128,63 @@ def slab_stats(paths: list[Path], dz: float = 1.0) -> dict:
             warnings.simplefilter("ignore", RuntimeWarning)
             out[k] = np.nanmean(x, axis=0).tolist()
         out[f"{k}_se"] = np.asarray(mean_standard_error(np.nan_to_num(x)), float).tolist()
+    return out
+
+
+#: Fields of a slab series (`slab_series`): per snapshot, per slab.
+SERIES_FIELDS = ("nu", "u", "T")
+
+
+def slab_series(paths: list[Path], dz: float = 1.0) -> dict[str, np.ndarray]:
+    """The slab ν, u, T of every snapshot file in ``paths`` (in that order) as float32 arrays
+    [snapshot, slab], with the snapshots' times ``t`` and centre-of-mass heights ``h_com`` and the slab
+    centres ``z``: what a window's time means are made of, so that their errors can be estimated again
+    (another estimator, a correlation time) once the snapshots are gone. ~100 kB for 250 snapshots."""
+    profs = [_cached_slab_profiles(Path(p), dz) for p in paths]
+    out = {"z": np.asarray(profs[0]["z"], float), "t": np.array([p["t"] for p in profs], float),
+           "h_com": np.array([p["h"] for p in profs], float)}
+    for k in SERIES_FIELDS:
+        out[k] = np.array([p[k] for p in profs], np.float32)
+    return out
+
+
+def join_series(parts: list[dict[str, np.ndarray]]) -> dict[str, np.ndarray]:
+    """Consecutive slab series of one window (same slabs) as one."""
+    if any(len(p["z"]) != len(parts[0]["z"]) or not np.allclose(p["z"], parts[0]["z"]) for p in parts):
+        raise ValueError("slab series on different slabs cannot be joined")
+    out = {"z": parts[0]["z"]}
+    for k in ("t", "h_com", *SERIES_FIELDS):
+        out[k] = np.concatenate([p[k] for p in parts])
+    return out
+
+
+def core_series(series: dict[str, np.ndarray]) -> dict:
+    """Per-snapshot core means of ν, u, T (the core under h from the series' time-averaged ν, as in
+    `summarize`) and, for each, the blocking estimate of its time mean's error
+    (`harness.time_mean.blocking`): {"t", "<k>": series, "<k>_se", "<k>_tau" ((d/g)^½),
+    "<k>_converged" (whether blocking found its plateau; where not, the error is that of its largest
+    blocks, biased low when the series' correlation time is a sizeable fraction of the window)}."""
+    from ..time_mean import blocking
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)
+        nu_mean = np.nanmean(np.asarray(series["nu"], float), axis=0)
+    z = np.asarray(series["z"], float)
+    core = core_mask(z, free_surface(z, nu_mean))
+    t = np.asarray(series["t"], float)
+    dt = float(np.median(np.diff(t))) if len(t) > 1 else float("nan")
+    out: dict = {"t": t}
+    for k in SERIES_FIELDS:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", RuntimeWarning)
+            y = np.nanmean(np.asarray(series[k], float)[:, core], axis=1) if core.any() else np.full(len(t), np.nan)
+        out[k] = y
+        if len(y) >= 4 and np.all(np.isfinite(y)):
+            b = blocking(y)
+            out[f"{k}_se"], out[f"{k}_tau"], out[f"{k}_converged"] = float(b.se), float(b.tau) * dt, bool(b.converged)
+        else:
+            out[f"{k}_se"] = out[f"{k}_tau"] = float("nan")
+            out[f"{k}_converged"] = None
     return out
 
 

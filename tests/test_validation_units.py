@@ -612,10 +612,14 @@ def test_two_windows_of_the_same_flow_are_compared_in_units_of_their_errors(tmp_
     of the same flow) is compared with it quantity by quantity, z = Δ/(se_main² + se_repeat²)^½."""
     from validation import dem_dataset, stage_compare
 
-    _fake_entry(tmp_path, "paper", "en0.7-th26", 0.55, 0.10, 8.0, se=0.003)
+    _fake_entry(tmp_path, "paper", "en0.7-th26", 0.55, 0.10, 8.0, se=0.003, t_end=1516.0)
     _fake_entry(tmp_path / dem_dataset.VARIANTS_DIR / "earlier_window", "paper", "en0.7-th26", 0.56, 0.10, 8.0,
-                se=0.004)
+                se=0.004, t_end=886.0)
     _fake_entry(tmp_path / dem_dataset.VARIANTS_DIR / "other", "paper", "en0.6-th26", 0.5, 0.1, 8.0)  # no main entry
+    # a copy of the main entry itself (kept before its run was averaged again) is no repeat
+    _fake_entry(tmp_path, "paper", "en0.6-th28", 0.54, 0.15, 9.0, t_end=1000.0)
+    _fake_entry(tmp_path / dem_dataset.VARIANTS_DIR / "earlier_window", "paper", "en0.6-th28", 0.54, 0.15, 9.0,
+                t_end=1000.0)
     rows = stage_compare.window_repeats(tmp_path)["rows"]
     assert {(r["set"], r["scenario"]) for r in rows} == {("earlier_window", "en0.7-th26")}
     nu = next(r for r in rows if r["quantity"] == "nu_core")

@@ -95,6 +95,8 @@ def window_repeats(results_root=None) -> dict[str, Any]:
             a, b = dem_dataset.load_entry(root, fid, eng, sid), dem_dataset.load_entry(set_dir, fid, eng, sid)
             if a is None or b is None or "w1" not in a.profiles or "w1" not in b.profiles:
                 continue
+            if a.key == b.key:  # the same run's window (a copy kept before it was averaged again): no repeat
+                continue
             extra = {"set": set_dir.name, "level": fid, "engine": eng, "scenario": sid}
             for key, e in (("main", a), ("repeat", b)):
                 t_end, t_avg = e.provenance.get("t_end"), e.status.get("t_averaged")

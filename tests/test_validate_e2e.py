@@ -20,6 +20,7 @@ import time
 from html.parser import HTMLParser
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 HARNESS = [str(Path(sys.executable).with_name("harness"))]
@@ -91,7 +92,11 @@ def test_export_writes_the_committed_layout(dataset):
             "profiles_w01.csv"} <= names
     ck = [n for n in names if n.startswith("checkpoint")]
     assert len(ck) == 1 and (d / ck[0]).stat().st_size < 2_000_000  # the small end state, not a series
-    assert not any(n.endswith(".npz") for n in os.listdir(d))  # never the snapshots
+    # never the snapshots: the only array file is the window's per-snapshot slab profiles (no particles)
+    assert [n for n in os.listdir(d) if n.endswith(".npz")] == ["slab_series.npz"]
+    with np.load(d / "slab_series.npz") as f:
+        assert set(f.files) == {"z", "t", "h_com", "nu", "u", "T"} and f["u"].shape[1] == len(f["z"])
+    assert (d / "slab_series.npz").stat().st_size < 200_000
     header = (d / "profiles_w1.csv").read_text().splitlines()[0].split(",")
     assert {"z", "nu", "T", "vx", "s", "nu_se", "T_se", "vx_se"} <= set(header)
 

@@ -625,3 +625,7 @@ def test_two_windows_of_the_same_flow_are_compared_in_units_of_their_errors(tmp_
     nu = next(r for r in rows if r["quantity"] == "nu_core")
     assert (nu["main"], nu["repeat"]) == pytest.approx((0.55, 0.56))
     assert nu["z"] == pytest.approx(-0.01 / 0.005)  # (0.003² + 0.004²)^½ = 0.005
+    # all windows of the flow together: sd of 0.55, 0.56 is 0.00707; rms of the s.e. (0.003, 0.004) 0.00354
+    (sp,) = [r for r in stage_compare.window_repeats(tmp_path)["spread"] if r["quantity"] == "nu_core"]
+    assert sp["n_windows"] == 2 and sp["sd_between"] == pytest.approx(0.01 / 2**0.5)
+    assert sp["se_rms"] == pytest.approx((12.5e-6) ** 0.5) and sp["ratio"] == pytest.approx(2.0)

@@ -178,7 +178,9 @@ def engine_agreement_committed(results: dict[str, Any], out_dir: Path) -> tuple[
 def _window_repeats(results: dict[str, Any], out_dir: Path) -> str:
     """The same flow over two averaging windows (`validation.stage_compare.window_repeats`)."""
     rows = (results.get("window_repeats") or {}).get("rows") or []
+    spread = (results.get("window_repeats") or {}).get("spread") or []
     report.write_table(out_dir, "window_repeats", rows)
+    report.write_table(out_dir, "window_spread", spread)
     if not rows:
         return ""
     return ("<h3>The same flow, two averaging windows: a test of the error bars</h3><p>An entry of a named set "
@@ -192,7 +194,12 @@ def _window_repeats(results: dict[str, Any], out_dir: Path) -> str:
             "was still relaxing). <code>main</code>: the main entry, "
             "<code>repeat</code>: the set's; <code>t_*</code>: their windows (d/g)<sup>½</sup>; "
             "<code>window_*</code>: their verdicts.</p>"
-            + report.table_html(rows, _cols(rows, ("set", "level", "engine", "scenario", "quantity"))))
+            + report.table_html(rows, _cols(rows, ("set", "level", "engine", "scenario", "quantity")))
+            + "<p>All windows of one flow together: the standard deviation of their values "
+            "(<code>sd_between</code>) against the rms of their quoted s.e. (<code>se_rms</code>); "
+            "<code>ratio</code> ≈ 1 when the s.e. describe the window-to-window scatter (with 2–3 windows "
+            "the sd itself is uncertain by a factor ~2), well above 1 when they are too small.</p>"
+            + report.table_html(spread, _cols(spread, ("level", "engine", "scenario", "quantity"))))
 
 
 #: How the report names the DEM engines.

@@ -90,6 +90,7 @@ def window_repeats(results_root=None) -> dict[str, Any]:
 
     root = Path(dem_dataset.RESULTS_DIR if results_root is None else results_root)
     rows: list[dict[str, Any]] = []
+    windows: dict[tuple[str, str, str], dict[str, Any]] = {}  # (level, engine, scenario) -> {key: profile}
     for set_dir in sorted((root / dem_dataset.VARIANTS_DIR).glob("*")):
         for fid, eng, sid in dem_dataset.list_entries(set_dir) if set_dir.is_dir() else []:
             a, b = dem_dataset.load_entry(root, fid, eng, sid), dem_dataset.load_entry(set_dir, fid, eng, sid)
@@ -97,6 +98,7 @@ def window_repeats(results_root=None) -> dict[str, Any]:
                 continue
             if a.key == b.key:  # the same run's window (a copy kept before it was averaged again): no repeat
                 continue
+            windows.setdefault((fid, eng, sid), {a.key: a.profiles["w1"]})[b.key] = b.profiles["w1"]
             extra = {"set": set_dir.name, "level": fid, "engine": eng, "scenario": sid}
             for key, e in (("main", a), ("repeat", b)):
                 t_end, t_avg = e.provenance.get("t_end"), e.status.get("t_averaged")
@@ -105,7 +107,27 @@ def window_repeats(results_root=None) -> dict[str, Any]:
                 extra[f"window_{key}"] = dem_dataset.window_drift(e.energy, t_end, t_avg, fid)["avg_window_verdict"]
             rows += [{**extra, **r} for r in agreement.agreement_table({"main": a.profiles["w1"],
                                                                        "repeat": b.profiles["w1"]})]
-    return {"rows": rows}
+    return {"rows": rows, "spread": window_spread(windows)}
+
+
+def window_spread(windows: dict[tuple[str, str, str], dict[str, Any]]) -> list[dict[str, Any]]:
+    """Per (level, engine, scenario) with several windows of one flow ({key: w = 1 profile}) and per
+    quantity: the windows' values' mean and standard deviation ``sd_between`` against the rms of
+    their quoted s.e. (``se_rms``): ``ratio`` = sd_between / se_rms is ~1 when the s.e. describe the
+    window-to-window scatter (with 2–3 windows the sd itself is uncertain by a factor ~2)."""
+    from harness.dem import agreement
+
+    out = []
+    for (fid, eng, sid), frames in sorted(windows.items()):
+        qs = [agreement.profile_quantities(f) for f in frames.values()]
+        for name in qs[0]:
+            v = np.array([q[name][0] for q in qs], float)
+            se = np.array([q[name][1] for q in qs], float)
+            sd, rms = float(np.std(v, ddof=1)), float(np.sqrt(np.mean(se**2)))
+            out.append({"level": fid, "engine": eng, "scenario": sid, "quantity": name, "n_windows": len(v),
+                        "mean": float(v.mean()), "sd_between": sd, "se_rms": rms,
+                        "ratio": sd / rms if rms > 0 else float("nan")})
+    return out
 
 
 def provisional_engine_agreement(results_root=None) -> dict[str, Any]:

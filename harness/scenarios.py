@@ -40,7 +40,13 @@ INITIAL_SPACING = 1.1
 #: packings of discs jam near 0.82; the paper's base is at 0.707).
 MAX_BASE_AREA_FRACTION = 0.80
 
+#: Where EKT's base bumpiness comes from (`Scenario.base_gap`): the scene's generated layer, or
+#: the scenario's stated gap (the paper's printed ψ).
+PSI_SOURCES = ("measured", "printed")
+
 SCENARIO_DIR = Path(__file__).resolve().parent.parent / "validation" / "scenarios"
+#: The paper's cases (Gollin, Berzi & Bowman 2017, Sec. 2.1 and 4): the scenes its claims are about.
+PAPER_MATRIX = SCENARIO_DIR / "paper_matrix.toml"
 
 _ID_RE = re.compile(r"^[a-z0-9][a-z0-9._-]*$")
 
@@ -168,8 +174,24 @@ class Scenario:
             out.append("stresses")
         return out
 
-    def model(self, **changes: Any):
-        """The `continuum.model.EKTModel` of the same flow (en, θ, μ, M, sidewalls, l_y, z_b = 1.5).
+    def base_gap(self, psi: str = "measured") -> float:
+        """The mean edge gap l (d) EKT's base conditions use: ``"measured"`` (default), that of
+        the scene's own generated glued layer (`harness.base_layer`: the base the DEM runs on, so
+        both sides describe one base); ``"printed"``, the scenario's stated ``edge_gap`` (the
+        paper's 0.4 d, ψ = 0.78), a named model variant. A scene with fewer than three glued
+        spheres has no measurable gap and uses the stated one."""
+        if psi not in PSI_SOURCES:
+            raise ValueError(f"scenario {self.id!r}: psi must be one of {', '.join(PSI_SOURCES)}; got {psi!r}")
+        if psi == "printed" or self.n_base < 3:
+            return self.edge_gap
+        from harness import base_layer
+
+        gap = base_layer.measured_gap(self)
+        return gap if math.isfinite(gap) else self.edge_gap
+
+    def model(self, psi: str = "measured", **changes: Any):
+        """The `continuum.model.EKTModel` of the same flow (en, θ, μ, M, sidewalls, l_y, z_b = 1.5),
+        with the base's bumpiness from `base_gap` (``psi``: "measured" or "printed").
 
         ``changes`` are passed to the model (e.g. variants such as ``richman_P``).
         """
@@ -182,7 +204,7 @@ class Scenario:
             mu=self.mu if "friction" in eff else 0.0,
             holdup=self.holdup,
             z_b=1.5,
-            edge_gap=self.edge_gap,
+            edge_gap=self.base_gap(psi),
             sidewalls="sidewalls" in eff,
             mu_w=self.mu_w_effective,
             l_y=self.ly,
@@ -394,5 +416,17 @@ def get(scenario_id: str, directory: str | Path | None = None) -> Scenario:
     return scs[scenario_id]
 
 
-__all__ = ["Scenario", "load", "load_file", "load_all", "get", "from_dict", "expand_matrix", "SCENARIO_DIR",
+def paper_scenes() -> dict[str, Scenario]:
+    """The paper's scenes by id: the expansion of `PAPER_MATRIX` (nine e_n × θ cases per geometry
+    family). Every other scene (a user's file, a scene variant) is *beyond the paper*: it may be
+    run, validated and reported like these, but the paper's claims are judged on these alone.
+
+    >>> ids = paper_scenes()
+    >>> len([i for i, s in ids.items() if not s.sidewalls]), "en0.7-th26" in ids
+    (9, True)
+    """
+    return {s.id: s for s in load_file(PAPER_MATRIX)}
+
+
+__all__ = ["Scenario", "paper_scenes", "PAPER_MATRIX", "load", "load_file", "load_all", "get", "from_dict", "expand_matrix", "SCENARIO_DIR",
            "PARTICLE_VOLUME"]

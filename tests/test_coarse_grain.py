@@ -567,3 +567,62 @@ def test_default_grid_conserves_mass_for_any_snapshot(w, n, spread, seed):
     f = coarse_grain_snapshot(snap, spec)
     mass = (~fixed).sum() * M1 / 100.0
     assert trapezoid(f["rho"], default_z(snap, spec)) == pytest.approx(mass, rel=1e-3)
+
+
+# ----------------------------------------------------------------------------- base interaction fields
+
+@pytest.mark.parametrize("w", [1.0, 0.5, 0.25, 0.1])
+def test_base_force_and_power_densities_known_answer(w):
+    """Two flowing spheres moving together (velocity v0) on two glued ones, prescribed contact
+    forces: the base force density integrates to the total base force per area at every w, the
+    base power density to -sum F·v0 per area, and Gamma_base vanishes (no fluctuation about V:
+    every flowing particle moves with V). Exact answers from the definitions, independent of w."""
+    box = (10.0, 10.0, 40.0)
+    v0 = np.array([1.7, 0.0, 0.05])
+    rf = np.array([[2.0, 2.0, 1.45], [6.0, 7.0, 1.40]])
+    rb = np.array([[2.2, 2.0, 0.5], [6.0, 7.3, 0.5]])
+    F = np.array([[-0.4, 0.1, 3.0], [-0.9, 0.0, 2.2]])  # on the flowing particle: drag up-slope, load up
+    rows = []
+    for k in range(2):
+        c = rb[k] + 0.5 * (rf[k] - rb[k]) / np.linalg.norm(rf[k] - rb[k])
+        rows.append((k, k + 2, F[k], c, [0, 0, 0]))
+    snap = make(np.vstack([rf, rb]), vel=np.vstack([[v0, v0], np.zeros((2, 3))]), fixed=[False, False, True, True],
+                box=box, contacts=contacts(rows))
+    z = np.linspace(-6, 9, 1501)
+    f = coarse_grain_snapshot(snap, CGSpec(w=w, method="direct"), z)
+    A = box[0] * box[1]
+    # trapezoid on h = 0.01 <= w/10 of Gaussians: error ~ exp(-2 pi^2 (w/h)^2), nil
+    assert trapezoid(f["fbx"], z) == pytest.approx(F[:, 0].sum() / A, rel=1e-9)
+    assert trapezoid(f["fbz"], z) == pytest.approx(F[:, 2].sum() / A, rel=1e-9)
+    assert trapezoid(f["Pb"], z) == pytest.approx(-(F @ v0).sum() / A, rel=1e-9)
+    assert np.max(np.abs(f["Gamma_base"])) < 1e-9 * np.max(np.abs(f["Pb"]))
+    # the kernel-free base scalars: exact sums over the two base contacts
+    from harness.cg.fields import boundary_work
+
+    bw = boundary_work(snap)
+    assert bw["base_drag"] == pytest.approx(-F[:, 0].sum() / A, rel=1e-12)
+    assert bw["base_load"] == pytest.approx(F[:, 2].sum() / A, rel=1e-12)
+    assert bw["base_slip_power"] == pytest.approx(-(F[:, 0] * v0[0]).sum() / A, rel=1e-12)
+    assert bw["base_fluct_power"] == pytest.approx((F[:, 2] * v0[2]).sum() / A, rel=1e-12)
+    # slip work - base dissipation = Q_b of the sharp interface, exactly
+    assert bw["base_slip_power"] - bw["base_power"] == pytest.approx(bw["base_fluct_power"], rel=1e-12)
+    # the drag-weighted slip velocity of a base moving under one velocity is that velocity
+    assert bw["base_slip_power"] / bw["base_drag"] == pytest.approx(v0[0], rel=1e-12)
+    # Pb = Gamma_base - V·f_b pointwise, V = v0 wherever there is mass
+    mass = f["rho"] > 1e-6 * f["rho"].max()
+    assert np.allclose(f["Pb"][mass], -(v0[0] * f["fbx"] + v0[2] * f["fbz"])[mass], rtol=1e-8, atol=1e-14)
+
+
+def test_shear_stress_sign_is_ekts():
+    """EKT's s (eqs. 19, 22) is positive in a chute: the flowing particle above pushes the one
+    below down-slope (+x) and is pushed back (-x) in turn. For a pair with i above j (b_z > 0) and
+    the force on i F_x < 0, sigma_xz = F_x b_z / A < 0 per unit height and s = -sigma_xz > 0."""
+    box = (10.0, 10.0, 40.0)
+    ri, rj = np.array([3.0, 3.0, 6.0]), np.array([3.0, 3.0, 5.02])
+    Fi = np.array([-0.5, 0.0, 1.0])  # on i (the upper one) from j: the lower particle holds i back
+    snap = make([ri, rj], box=box, contacts=contacts([(0, 1, Fi, 0.5 * (ri + rj), [0, 0, 0])]))
+    z = np.linspace(0, 11, 1101)
+    f = coarse_grain_snapshot(snap, CGSpec(w=0.5, method="direct"), z)
+    A = box[0] * box[1]
+    assert trapezoid(f["s"], z) == pytest.approx(0.5 * 0.98 / A, rel=1e-9)
+    assert np.all(f["s"] >= -1e-15) and np.allclose(f["s"], -f["sxz"])

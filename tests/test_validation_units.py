@@ -250,7 +250,7 @@ def test_committed_entry_is_verified_by_its_manifest(tmp_path):
 
     d = _fake_entry(tmp_path, "paper", "en0.7-th26", 0.55, 0.1, 8.0)
     e = dem_dataset.load_entry(tmp_path, "paper", "lammps", "en0.7-th26")
-    assert e is not None and set(e.profiles) == {"w1", "w1_raw", "w01"}
+    assert e is not None and set(e.profiles) == set(dem_dataset.WIDTHS)
     (d / "profiles_w1.csv").write_text("z,nu\n0,0\n")
     assert dem_dataset.load_entry(tmp_path, "paper", "lammps", "en0.7-th26") is None  # corrupted: not used
 
@@ -497,12 +497,14 @@ def test_a_variant_goes_through_the_scene_stages_apart_from_the_paper_scenes(tmp
     got = pipeline._variant_scenes(cache, scenes, cfg, cache_only=False)
     assert list(got) == ["en0.7-th24-base130"] and list(scenes) == ["en0.7-th24", "en0.7-th26"]
     v = got["en0.7-th24-base130"]
-    assert v["parent"] == "en0.7-th24" and v["routes_of"] == "en0.7-th24" and v["routes"] is parent["routes"]
-    # the errors are the variant's own DEM against the (shared) routes: the fake flows differ in u
-    # (3.9 against 1.0), so the u error norms must differ
+    # the variant's base (130 glued spheres, l = 0.41 d) is not its parent's (180, 0.17 d): EKT
+    # describes each scene's own base, so the variant's routes are its own, not its parent's
+    assert v["parent"] == "en0.7-th24" and "routes_of" not in v
+    assert v["model"]["edge_gap"] > parent["model"]["edge_gap"] + 0.2
+    assert v["routes"]["algebraic"]["status"] == parent["routes"]["algebraic"]["status"]
+    # the errors are the variant's own DEM against its own routes: the fake flows differ in u
     mine, theirs = v["errors"]["algebraic"]["core"]["u"], parent["errors"]["algebraic"]["core"]["u"]
     assert mine["mean"] != pytest.approx(theirs["mean"])
-    assert mine["mean"] - theirs["mean"] == pytest.approx(-(3.9 - 1.0), rel=1e-6)  # model − DEM, same model
     # the report section sets the variant beside its parent: DEM numbers and both error norms
     from validation import assemble
 

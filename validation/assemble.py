@@ -218,7 +218,7 @@ def build(results: dict[str, Any], out_dir: Path) -> Path:
     # Claims first: it is what a referee reads.
     ctab = claims.claims_table(results)
     report.write_table(out_dir, "claims", ctab)
-    sections.append(("The paper's claims", report.table_html(ctab, ["id", "claim", "evidence", "verdict", "why"], "verdict")))
+    sections.append(("The paper's claims", report.table_html(ctab, ["id", "claim", "verdict", "evidence", "why", "beyond"], "verdict")))
 
     st = _status_rows(results)
     report.write_table(out_dir, "status", st)

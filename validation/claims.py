@@ -405,13 +405,132 @@ CLAIMS: tuple[Callable[[Results], "dict[str, str] | list[dict[str, str]]"], ...]
 )
 
 
+#: The level the DEM claims are judged at: the paper's own parameters (full tile, k_n = 2e5).
+CLAIM_LEVEL = "paper"
+#: Claims whose evidence is the DEM of the paper's scenes without sidewalls.
+DEM_CLAIMS = ("3", "4", "6", "B1", "B2")
+#: Claims whose evidence is the DEM of the paper's sidewall scenes (at the best committed level
+#: from ``SIDEWALL_MIN_LEVEL`` up: the paper's 27 500-sphere scene exceeds one machine, the
+#: matrix's reduced sidewall family stands in for it and is named in the evidence).
+SIDEWALL_CLAIMS = ("5", "6b")
+SIDEWALL_MIN_LEVEL = "standard"
+#: Continuum claims on the paper's cases (the model's parameters, no DEM).
+CONTINUUM_CLAIMS = ("1a", "1b")
+#: DEM statuses that are a verdict on a scene (a run that reached steady, never did, or ordered).
+DEM_VERDICTS = ("ok", "not_steady", "ordered")
+
+
+def _paper_ids() -> tuple[set[str], set[str]]:
+    """(periodic, sidewall) ids of the paper's scenes (`harness.scenarios.paper_scenes`)."""
+    from harness.scenarios import paper_scenes
+
+    ps = paper_scenes()
+    return {i for i, s in ps.items() if not s.sidewalls}, {i for i, s in ps.items() if s.sidewalls}
+
+
+def split_scope(results: Results) -> tuple[dict[str, Any], dict[str, Any]]:
+    """The sweep's results split into (paper, beyond): the paper's scenes alone, and every other
+    scene of the sweep (a user's scene, a scene variant) in the same shape, so that one claim
+    function evaluates either. Nothing of one half reaches the other: a verdict reads the paper
+    half only."""
+    periodic, walls = _paper_ids()
+    paper_ids = periodic | walls
+    scen = results.get("scenarios", {}) or {}
+    variants = results.get("variant_scenes", {}) or {}
+    sruns = results.get("sidewall_runs", []) or []
+    vruns = results.get("variant_sidewall_runs", []) or []
+    fits = results.get("wall_fits", []) or []
+    paper = {**results, "scenarios": {k: v for k, v in scen.items() if k in paper_ids},
+             "variant_scenes": {}, "variant_sidewall_runs": [],
+             "sidewall_runs": [r for r in sruns if r.get("scenario") in paper_ids],
+             "wall_fits": [f for f in fits if f.get("scenario") in paper_ids]}
+    beyond = {**results, "scenarios": {**{k: v for k, v in scen.items() if k not in paper_ids}, **variants},
+              "variant_scenes": {}, "variant_sidewall_runs": [],
+              "sidewall_runs": [r for r in sruns if r.get("scenario") not in paper_ids] + list(vruns),
+              "wall_fits": [f for f in fits if f.get("scenario") not in paper_ids]
+              + [r for r in vruns if "mu_w" in r]}
+    return paper, beyond
+
+
+def _level_at_least(level: str | None, floor: str) -> bool:
+    from harness.dem.fidelity import ORDER
+
+    return level in ORDER and ORDER.index(level) >= ORDER.index(floor)
+
+
+def _gate(cid: str, paper: Results) -> str | None:
+    """Why the paper's scenes in this sweep cannot decide claim ``cid`` (None when they can)."""
+    periodic, walls = _paper_ids()
+    base = cid.split("[")[0]
+    if base in DEM_CLAIMS:
+        lvl = paper.get("fidelity")
+        if lvl != CLAIM_LEVEL:
+            return (f"the DEM claims are judged on the paper's {len(periodic)} scenes at {CLAIM_LEVEL} level; "
+                    f"this sweep's DEM is at {lvl} level (shown under 'beyond the paper')")
+        have = sorted(i for i in periodic if ((paper["scenarios"].get(i) or {}).get("dem") or {}).get("status")
+                      in DEM_VERDICTS)
+        if len(have) < len(periodic):
+            return (f"{len(have)} of {len(periodic)} paper scenes have a DEM verdict at {CLAIM_LEVEL} level in this "
+                    f"sweep (missing: {', '.join(sorted(periodic - set(have)))})")
+    if base in SIDEWALL_CLAIMS:
+        runs = paper.get("sidewall_runs") or []
+        low = [r for r in runs if not _level_at_least(r.get("level"), SIDEWALL_MIN_LEVEL)]
+        if runs and len(low) == len(runs):
+            return (f"the sidewall claims are judged on the paper's sidewall scenes at {SIDEWALL_MIN_LEVEL} level "
+                    f"or higher; this sweep has them only at {', '.join(sorted({str(r.get('level')) for r in low}))}")
+    if base in CONTINUUM_CLAIMS:
+        have = [i for i in periodic if i in paper["scenarios"]]
+        if len(have) < len(periodic):
+            return f"{len(have)} of {len(periodic)} paper scenes are in this sweep"
+    return None
+
+
+def _beyond(fn: Callable, beyond: Results, paper_row: dict[str, str]) -> str:
+    """The same claim evaluated on the scenes beyond the paper (never a verdict: a reading)."""
+    if not beyond.get("scenarios") and not beyond.get("sidewall_runs"):
+        return ""
+    try:
+        got = fn(beyond)
+    except Exception as exc:  # an evidence path that fails on a user's scene must not sink the row
+        return f"evaluation failed: {exc!r}"
+    got = got if isinstance(got, list) else [got]
+    row = next((r for r in got if r["id"] == paper_row["id"]), None)
+    if row is None or row["verdict"] == "not tested":
+        return ""
+    lvl = beyond.get("fidelity")
+    return f"{row['evidence']} (these scenes alone, {lvl} level, would read: {row['verdict']})"
+
+
+#: The row id of each claim function (so that a claim whose evaluation fails keeps its id).
+CLAIM_IDS = {claim_existence_full: "1a", claim_existence_algebraic: "1b", claim_measured_base: "2",
+             claim_dem_layers: "3", claim_scale_dependency: "4", claim_wall_friction: "5", claim_dem_range: "6",
+             claim_sidewall_oscillation: "6b", claim_ekt_beats_baselines: "B1", claim_dem_boundaries_core: "B2",
+             claim_existence_per_closure: "1a[per closure]"}
+
+
 def claims_table(results: Results) -> list[dict[str, str]]:
-    """One row per claim; a claim whose evaluation fails is "not tested" with the error as why."""
+    """One row per claim, judged on the paper's scenes only (`split_scope`): each row has
+    ``id, claim, evidence, verdict, why`` from the paper's scenes and ``beyond``, the same claim
+    read on every other scene of the sweep (a user's scene, a scene variant, a lower level), which
+    never changes the verdict. A claim whose scenes are not all in the sweep is "not tested" with
+    what is missing; a claim whose evaluation fails is "not tested" with the error as why."""
+    paper, beyond = split_scope(results)
+    only_beyond = paper.get("fidelity") != CLAIM_LEVEL
     rows = []
     for fn in CLAIMS:
         try:
-            got = fn(results)
-            rows.extend(got if isinstance(got, list) else [got])
+            got = fn(paper)
+            got = got if isinstance(got, list) else [got]
         except Exception as exc:  # a broken evidence path must not sink the report
-            rows.append(_row(fn.__name__, fn.__doc__ or fn.__name__, "evaluation failed", "not tested", repr(exc)))
+            got = [_row(CLAIM_IDS.get(fn, fn.__name__), fn.__doc__ or fn.__name__, "evaluation failed", "not tested",
+                        repr(exc))]
+        for r in got:
+            gate = _gate(r["id"], paper)
+            extra = _beyond(fn, beyond, r)
+            if gate is not None:
+                if r["verdict"] != "not tested" and only_beyond and r["id"].split("[")[0] in DEM_CLAIMS:
+                    extra = "; ".join(x for x in (f"{r['evidence']} (the paper's scenes at {paper.get('fidelity')} "
+                                                  f"level would read: {r['verdict']})", extra) if x)
+                r = {**r, "verdict": "not tested", "why": gate}
+            rows.append({**r, "beyond": extra})
     return rows

@@ -44,8 +44,21 @@ from .cache import module_code_hash, read_manifest, stage_key, write_manifest
 
 RESULTS_DIR = Path(__file__).resolve().parent / "results"
 #: The coarse-grained widths of an entry: name → (w in d, eq. 17 correction, file name).
+#: w = 0.5 and 0.25 d (uncorrected, on the w = 0.1 grid) complete the ladder of widths the
+#: boundary values are extrapolated on (w -> 0 at z_b); entries exported before them hold three.
 WIDTHS = {"w1": (1.0, True, "profiles_w1.csv"), "w1_raw": (1.0, False, "profiles_w1_raw.csv"),
-          "w01": (0.1, False, "profiles_w01.csv")}
+          "w01": (0.1, False, "profiles_w01.csv"), "w05": (0.5, False, "profiles_w05.csv"),
+          "w025": (0.25, False, "profiles_w025.csv")}
+#: The widths every entry has (the rest may be missing from an older entry or partial average).
+CORE_WIDTHS = ("w1", "w1_raw", "w01")
+
+
+def _combine_widths(frames: list[dict[str, pd.DataFrame]]) -> dict[str, pd.DataFrame]:
+    """Each width's frames combined (`harness.cg.combine.combine_frames`), for the widths every
+    part holds (a window whose first part predates a width has none of it)."""
+    from harness.cg.combine import combine_frames
+
+    return {k: combine_frames([f[k] for f in frames]) for k in WIDTHS if all(k in f for f in frames)}
 #: Provenance fields that identify a DEM run (not ``code_version``: it changes with every commit).
 RUN_IDENTITY = ("effective_scenario_sha256", "script_sha256", "contact", "engine", "engine_version", "seeds",
                 "steps", "t_end", "status")
@@ -150,7 +163,7 @@ def coarse_grain_run(run_dir: str | Path, sidewalls: bool, lz: float) -> dict[st
     frames = _chunk_frames(parts)
     if snaps:
         frames.append(_coarse_grain(snaps, axis, lz, parts[0].meta()["grids"] if parts else None)[0])
-    return {k: combine_frames([f[k] for f in frames]) for k in WIDTHS}
+    return _combine_widths(frames)
 
 
 def _chunk_frames(parts) -> list[dict[str, pd.DataFrame]]:
@@ -182,7 +195,8 @@ def _coarse_grain(snaps: list[Path], axis: str, lz: float, grids: dict | None = 
         h = compare.free_surface(w1["z"].to_numpy(), w1["nu"].to_numpy())
         top = min(lz, (h if math.isfinite(h) else lz) + 3.0)
         g = dict(g, w01=[0.0, top, int(top / 0.05) + 1])
-    frames = {"w1": w1, "w1_raw": at("w1_raw", g.get("w1_raw")), "w01": at("w01", g["w01"])}
+    frames = {"w1": w1, "w1_raw": at("w1_raw", g.get("w1_raw")), "w01": at("w01", g["w01"]),
+              "w05": at("w05", g.get("w05", g["w01"])), "w025": at("w025", g.get("w025", g["w01"]))}
     used = {k: [float(f.attrs["zmin"]), float(f.attrs["zmax"]), len(f)] for k, f in frames.items()}
     return frames, used
 
@@ -413,7 +427,7 @@ def export_run(run_dir: str | Path, dest: str | Path = RESULTS_DIR, log: Callabl
             parts, snaps = parts_snaps
             kept = f" and {len(parts)} partial average(s) of {sum(c.n for c in parts)}" if parts else ""
             log(f"dem-export {engine}/{sid}/{fid}: coarse-graining {len(snaps)} snapshots{kept} at w = 1, "
-                "1 (eq. 17), 0.1")
+                "1 (eq. 17), 0.5, 0.25, 0.1")
             profiles = coarse_grain_run(run_dir, bool(eff.get("sidewalls", False)), float(eff.get("lz", 60.0)))
             cg = combined_cg_code(parts, bool(snaps))
             names = write_profiles(stage, profiles)
@@ -727,7 +741,7 @@ def partial_profiles(run_dir: str | Path, state: dict[str, Any]) -> dict[str, pd
     if not parts:
         return None
     frames = _chunk_frames(parts)
-    out = {k: combine_frames([f[k] for f in frames]) for k in WIDTHS}
+    out = _combine_widths(frames)
     for f in out.values():
         f.attrs["cg_code"] = combined_cg_code(parts, False)
     return out

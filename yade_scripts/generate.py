@@ -24,6 +24,8 @@ import re
 from pathlib import Path
 from typing import Any
 
+from harness import base_layer
+
 TEMPLATE = Path(__file__).with_name("chute.py.in")
 
 #: Sidewall thickness (d) and the gap between wall and cell boundary in y.
@@ -43,10 +45,6 @@ VERLET_DIST = -0.1
 
 #: The y direction, per effect: placeholder -> (text with sidewalls, text without).
 _LATERAL = {
-    "@BASE_Y_RANGE@": ("    ylo, yhi = 0.5, LY - 0.5  # glued centres at least 0.5 d from the sidewalls",
-                       "    ylo, yhi = 0.0, LY"),
-    "@BASE_Y_IMAGES@": ("", "        d[..., 1] -= LY * np.round(d[..., 1] / LY)"),
-    "@BASE_Y_FOLD@": ("        xy[:, 1] = np.clip(xy[:, 1], ylo, yhi)", "        xy[:, 1] = xy[:, 1] % LY"),
     "@LATTICE_Y@": ("    ny = int(math.floor((LY - 0.2) / SPACING))\n"
                     "    ylo = Y0 + 0.6  # first row 0.6 d from the y = 0 sidewall\n"
                     "    dy = (LY - 1.2) / max(ny - 1, 1)",
@@ -147,6 +145,9 @@ def parameters(scenario, fidelity_name: str, contact) -> dict[str, Any]:
         "Z0": 1.0,
         "VERLET_DIST": VERLET_DIST,
     }
+    layer = base_layer.generate(scenario)
+    p["BASE_XY"] = [[float(x), float(y)] for x, y in layer.xy]
+    p["BASE_RNG_STATE"] = layer.rng_state
     if "friction" in eff:
         p["KT"] = contact.kt
         p["GT"] = contact.gt
@@ -181,6 +182,8 @@ _COMMENTS = {
     "N_FLOWING": "flowing spheres (body ids N_BASE .. N_BASE + N_FLOWING - 1)",
     "N_BASE": "glued base spheres (body ids 0 .. N_BASE - 1); boxes come after the spheres",
     "SEED": "seed of the base layout, the initial lattice jitter and velocities",
+    "BASE_XY": "x, y of the glued spheres (snapshot frame), generated once for both engines (harness.base_layer)",
+    "BASE_RNG_STATE": "numpy PCG64 state after the base's draws: the lattice jitter and velocities continue it",
     "MASS": "particle mass pi/6 (d = rho_p = 1)",
     "WALL_T": "sidewall thickness (d)",
     "WALL_TOP": "cell z of the sidewall tops; a sphere above them counts as escaped",

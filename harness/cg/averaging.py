@@ -26,11 +26,11 @@ import numpy as np
 
 from ..time_mean import mean_standard_error
 from ..snapshot import Snapshot, load_snapshot
-from .fields import CONTACT_FIELDS, FIELDS, CGSpec, boundary_work, coarse_grain_snapshot, default_z, uses_lattice
+from .fields import BOUNDARY_SCALARS, CONTACT_FIELDS, FIELDS, CGSpec, boundary_work, coarse_grain_snapshot, default_z, uses_lattice
 from .kernels import Lattice
 
 #: scalars per snapshot (:func:`harness.cg.fields.boundary_work`), averaged like the fields
-SCALARS = ("base_power", "base_drag")
+SCALARS = BOUNDARY_SCALARS
 #: fewest samples for the blocking estimator (its 2 x 4 blocks); below it the naive error is used
 MIN_SAMPLES = 8
 

@@ -60,6 +60,10 @@ def combine_frames(frames: list):
                  parts=[{"n_snapshots": int(f.attrs["n_snapshots"]), "t_first": f.attrs["t_first"],
                          "t_last": f.attrs["t_last"]} for f in frames])
     for name in SCALARS:
+        if not all(name in f.attrs for f in frames):  # a part from before the scalar existed: none
+            attrs.pop(name, None)
+            attrs.pop(f"{name}_se", None)
+            continue
         attrs[name], attrs[f"{name}_se"] = (float(v) for v in mean_se(
             [f.attrs[name] for f in frames], [f.attrs[f"{name}_se"] for f in frames], n))
     df.attrs.update(attrs)

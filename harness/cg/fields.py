@@ -57,7 +57,11 @@ Fields
   writer adds the tangential dashpot back (yade_scripts), else Gamma would miss its work.
 * ``Gamma_base``: the base-contact part of Gamma (second sum). ``fbx``: f_x, the x force density the
   base (fixed particles, walls) exerts on the flow, sum_base F_x psi(r - c); ∫ fbx dz is the basal
-  drag per unit area (-s at the base for a steady flow).
+  drag per unit area (-s at the base for a steady flow). ``fbz``: the same for z (∫ fbz dz is the
+  normal load the base carries: σ_zz at the base). ``Pb`` = -sum_base F·v psi(r - c), with the
+  lab-frame v: the power density the flow loses in base contacts (∫ Pb dz = ``base_power`` of
+  :func:`boundary_work`); Pb = Gamma_base - V·f_b in each snapshot, i.e. the base's dissipation
+  minus the work its force density does on the mean flow (the slip work, -V·f_b > 0).
 * ``prod`` = -sigma_az ∂_z V_a (summed over a), the production of each snapshot (the time mean of a
   product, not the product of time means); it uses the *uncorrected* kinetic stress, as does Ef,
   so that the balance above is exact with ``correct_scale`` too. In ``yz`` mode only the z
@@ -97,10 +101,10 @@ from .kernels import Kernel1D, Kernel2D, Lattice, LatticeKernel1D
 
 FIELDS = ("nu", "rho", "vx", "vy", "vz", "T", "p", "sxx", "syy", "szz", "sxz", "Qz", "gamma_dot",
           "s", "Txx", "Tyy", "Tzz", "Ef", "Qz_k", "Qz_c", "Gamma", "Gamma_base", "fbx", "prod", "budget_defect",
-          "Qz_eq9")
+          "Qz_eq9", "fbz", "Pb")
 #: fields that need contact data (NaN when a snapshot has no contact keys)
 CONTACT_FIELDS = ("p", "sxx", "syy", "szz", "sxz", "Qz", "s", "Qz_c", "Gamma", "Gamma_base", "fbx", "prod",
-                  "budget_defect")
+                  "budget_defect", "fbz", "Pb")
 AXES = ("z", "yz")
 #: ratio fields (V, T, gamma_dot) are NaN where rho < EMPTY * max(rho) over the grid
 EMPTY = 1e-10
@@ -108,7 +112,7 @@ EMPTY = 1e-10
 GRID_REACH = 6.0
 
 __all__ = ["FIELDS", "CONTACT_FIELDS", "AXES", "EMPTY", "CGSpec", "default_z", "coarse_grain_snapshot",
-           "boundary_work"]
+           "boundary_work", "BOUNDARY_SCALARS"]
 
 
 @dataclass(frozen=True)
@@ -207,14 +211,30 @@ def _contact_terms(snap: Snapshot, u: np.ndarray):
     return p0, p1, F, vel, pair, x_pt, c_pt
 
 
+#: The kernel-free base scalars of `boundary_work` (per unit basal area, time-averaged like the fields).
+BOUNDARY_SCALARS = ("base_power", "base_drag", "base_load", "base_slip_power", "base_fluct_power")
+
+
 def boundary_work(snap: Snapshot) -> dict[str, float]:
-    """Kernel-free scalars of the base (fixed particles and walls) per unit basal area L_x L_y:
-    ``base_power`` = -sum_base F·v (the power the flow loses in base contacts: their dissipation,
-    slip work included, plus the rate of their elastic storage) and ``base_drag`` = -sum_base F_x
-    (the basal shear traction). F is the force on the flowing particle; the base does not move.
+    """Kernel-free scalars of the base (fixed particles and walls) per unit basal area L_x L_y,
+    F the force on the flowing particle in each base contact, v its (lab-frame) velocity; the
+    base does not move:
+
+    - ``base_power`` = -sum F·v: the power the flow loses in base contacts (their dissipation,
+      plus the rate of their elastic storage, which averages out in a steady state);
+    - ``base_drag`` = -sum F_x: the basal shear traction s_b (sin θ times the weight per area in
+      a steady flow); ``base_load`` = sum F_z: the basal normal traction (cos θ times it);
+    - ``base_slip_power`` = -sum F_x v_x: the work the basal traction takes from the mean flow, the
+      slip work s_b u_b of a sharp interface with u_b = base_slip_power / base_drag (the slip
+      velocity weighted by the base's drag, the only one whose product with s_b is that work);
+    - ``base_fluct_power`` = sum (F_y v_y + F_z v_z) = base_slip_power - base_power: the
+      fluctuation energy the base contacts give the flow, Q_b of the sharp interface (negative:
+      the base takes energy). Slip work - base dissipation = Q_b then holds by construction, as in
+      Richman's eq. 40, and each term is a measurement, not a kernel value at z_b.
+
     NaN without contact data."""
     if not snap.has_contacts:
-        return {"base_power": float("nan"), "base_drag": float("nan")}
+        return {k: float("nan") for k in BOUNDARY_SCALARS}
     i, j = snap.id1, snap.id2
     wall = j == WALL_ID
     jj = np.where(wall, 0, j)
@@ -223,7 +243,11 @@ def boundary_work(snap: Snapshot) -> dict[str, float]:
     F = np.concatenate([snap.force[b1], -snap.force[b2]])
     v = np.concatenate([snap.vel[i[b1]], snap.vel[jj[b2]]])
     area = float(snap.box[0] * snap.box[1])
-    return {"base_power": float(-np.einsum("ij,ij->", F, v) / area), "base_drag": float(-F[:, 0].sum() / area)}
+    fx_vx = float(np.dot(F[:, 0], v[:, 0]))
+    fluct = float(np.dot(F[:, 1], v[:, 1]) + np.dot(F[:, 2], v[:, 2]))
+    return {"base_power": float(-np.einsum("ij,ij->", F, v) / area), "base_drag": float(-F[:, 0].sum() / area),
+            "base_load": float(F[:, 2].sum() / area), "base_slip_power": -fx_vx / area,
+            "base_fluct_power": fluct / area}
 
 
 # ----------------------------------------------------------------------------- fields
@@ -285,12 +309,14 @@ def _local_fields(snap: Snapshot, kern, spec: CGSpec) -> dict[str, np.ndarray]:
         with np.errstate(invalid="ignore"):
             out["qc"] = sc[5] - (V[0] * sc[3] + V[1] * sc[4] + V[2] * sc[2])
             gb = pt[0] + V[0] * pt[1] + V[1] * pt[2] + V[2] * pt[3]
-            out["Gamma_base"], out["Gamma"], out["fbx"] = gb, dens[12] + gb, pt[1]
+            out["Gamma_base"], out["Gamma"], out["fbx"], out["fbz"] = gb, dens[12] + gb, pt[1], pt[3]
+            out["Pb"] = pt[0] - (u0[0] * pt[1] + u0[1] * pt[2] + u0[2] * pt[3])
             dz = dV["z"]
             out["prod"] = -((raw["xz"] + sc[3]) * dz[0] + (raw["yz"] + sc[4]) * dz[1] + (raw["zz"] + sc[2]) * dz[2])
     else:
         nan = np.full_like(rho, np.nan)
-        out.update({k: nan for k in ("sc_xx", "sc_yy", "sc_zz", "sc_xz", "qc", "Gamma_base", "Gamma", "fbx", "prod")})
+        out.update({k: nan for k in ("sc_xx", "sc_yy", "sc_zz", "sc_xz", "qc", "Gamma_base", "Gamma", "fbx", "fbz", "Pb",
+                                     "prod")})
     out["u0x"] = u0[0]
     out["u0y"] = u0[1]
     out["u0z"] = u0[2]
@@ -317,7 +343,7 @@ def _final_fields(loc: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
             "Txx": loc["sk_xx"] / rho, "Tyy": loc["sk_yy"] / rho, "Tzz": loc["sk_zz"] / rho,
             "Ef": loc["Ef"], "Qz_k": loc["qk"], "Qz_c": loc["qc"],
             "Gamma": loc["Gamma"], "Gamma_base": loc["Gamma_base"], "fbx": loc["fbx"], "prod": loc["prod"],
-            "Qz_eq9": loc["q9"],
+            "Qz_eq9": loc["q9"], "fbz": loc["fbz"], "Pb": loc["Pb"],
         }
 
 

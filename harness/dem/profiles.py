@@ -250,29 +250,11 @@ def averaged(paths: list[Path], dz: float = 1.0) -> dict:
 
 
 def base_edge_gap(snap: Snapshot) -> float:
-    """Mean edge-to-edge gap (d) between neighbouring glued spheres, neighbours = Delaunay edges of
-    their centres in the base plane (periodic images included where the snapshot is periodic).
+    """Mean edge-to-edge gap (d) between neighbouring glued spheres of a snapshot
+    (`harness.base_layer.mean_edge_gap`: Delaunay neighbours, periodic images included).
     Compare with the scenario's ``edge_gap`` (the paper's 0.4 d for sin ψ = (d + l)/(2d))."""
-    from scipy.spatial import Delaunay
+    from harness import base_layer
 
     fixed = snap.fixed.astype(bool)
-    xy = snap.pos[fixed, :2]
-    n = len(xy)
-    if n < 3:
-        return float("nan")
-    box, per = snap.box, snap.periodic
-    shifts = [(i * box[0] if per[0] else 0.0, j * box[1] if per[1] else 0.0)
-              for i in ((-1, 0, 1) if per[0] else (0,)) for j in ((-1, 0, 1) if per[1] else (0,))]
-    shifts.sort(key=lambda s: (s != (0.0, 0.0)))  # the central copy first: indices 0..n-1
-    pts = np.vstack([xy + np.array(s) for s in shifts])
-    tri = Delaunay(pts)
-    edges = set()
-    for simplex in tri.simplices:
-        for a, b in ((0, 1), (1, 2), (0, 2)):
-            i, j = sorted((simplex[a], simplex[b]))
-            if i < n:  # an edge starting in the central copy (each neighbour pair counted once per copy)
-                edges.add((i, j))
-    e = np.array(sorted(edges))
-    d = np.linalg.norm(pts[e[:, 0]] - pts[e[:, 1]], axis=1)
-    r = snap.radius[fixed]
-    return float(np.mean(d - r[e[:, 0]] - r[e[:, 1] % n]))
+    return base_layer.mean_edge_gap(snap.pos[fixed, :2], snap.radius[fixed], (float(snap.box[0]), float(snap.box[1])),
+                                    (bool(snap.periodic[0]), bool(snap.periodic[1])))

@@ -42,6 +42,7 @@ from dataclasses import asdict, dataclass
 import numpy as np
 
 from ..contact import MASS, gamma_for_restitution, restitution
+from harness import base_layer
 from harness.scenarios import INITIAL_SPACING
 
 #: Atom types.
@@ -100,40 +101,13 @@ class LammpsContact:
 
 
 # ------------------------------------------------------------------ initial configuration
-def relax_base(scenario, rng: np.random.Generator) -> np.ndarray:
-    """(n_base, 2) x, y of the glued spheres: random, then overlaps pushed apart.
-
-    Same algorithm and random stream as the YADE template (``yade_scripts/chute.py.in``), so
-    both engines start from the same base for the same seed. Random sequential addition jams
-    below the paper's area fraction, hence the relaxation.
-    """
-    n, lx, ly, walls = scenario.n_base, scenario.lx, scenario.ly, scenario.sidewalls
-    if n == 0:
-        return np.zeros((0, 2))
-    ylo, yhi = (0.5, ly - 0.5) if walls else (0.0, ly)
-    xy = np.column_stack([rng.uniform(0.0, lx, n), rng.uniform(ylo, yhi, n)])
-    for _ in range(20000):
-        d = xy[:, None, :] - xy[None, :, :]
-        d[..., 0] -= lx * np.round(d[..., 0] / lx)
-        if not walls:
-            d[..., 1] -= ly * np.round(d[..., 1] / ly)
-        r = np.sqrt((d**2).sum(-1))
-        np.fill_diagonal(r, np.inf)
-        ov = np.clip(1.0005 - r, 0.0, None)
-        if ov.max() < 1e-3:
-            break
-        push = (d / np.where(r > 1e-12, r, 1.0)[..., None] * (0.5 * ov)[..., None]).sum(1)
-        xy += push + rng.normal(0.0, 1e-4, xy.shape)
-        xy[:, 0] %= lx
-        xy[:, 1] = np.clip(xy[:, 1], ylo, yhi) if walls else xy[:, 1] % ly
-    return xy
-
-
 def initial_state(scenario) -> dict[str, np.ndarray]:
     """Positions (snapshot frame) and velocities of the base (first) and flowing spheres at rest
-    on a loose lattice, with the YADE template's random stream (seed ``scenario.seed``)."""
-    rng = np.random.default_rng(scenario.seed)
-    base = relax_base(scenario, rng)
+    on a loose lattice. The base is the scene's one glued layer (`harness.base_layer.generate`);
+    the lattice jitter and velocities continue its random stream, as the YADE script does."""
+    layer = base_layer.generate(scenario)
+    base = np.array(layer.xy)
+    rng = base_layer.continue_stream(layer)
     lx, ly, walls = scenario.lx, scenario.ly, scenario.sidewalls
     nx = int(math.floor(lx / INITIAL_SPACING))
     ny = int(math.floor((ly - (0.2 if walls else 0.0)) / INITIAL_SPACING))

@@ -33,7 +33,13 @@ def build_parser() -> argparse.ArgumentParser:
         description="Validate Extended Kinetic Theory against DEM for steady inclined chute flows. "
         "Units: d = rho_p = g = 1 (lengths in d, velocities in (g d)^1/2, T in g d, stresses in rho_p g d).",
     )
-    parser.add_argument("--version", action="version", version=f"ekt-harness {__version__}")
+    from pathlib import Path
+
+    from .scenarios import scenario_dirs
+
+    parser.add_argument("--version", action="version", version=(
+        f"ekt-harness {__version__} from {Path(__file__).resolve().parent.parent} (scenes: "
+        + ", ".join(str(d) for d in scenario_dirs()) + ")"))
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", required=True)
     for info in sorted(pkgutil.iter_modules(commands.__path__), key=lambda m: m.name):
         if info.name.startswith("_"):

@@ -26,6 +26,7 @@ from __future__ import annotations
 import hashlib
 import json
 import math
+import os
 import re
 import tomllib
 from dataclasses import asdict, dataclass, field, replace
@@ -45,6 +46,10 @@ MAX_BASE_AREA_FRACTION = 0.80
 PSI_SOURCES = ("measured", "printed")
 
 SCENARIO_DIR = Path(__file__).resolve().parent.parent / "validation" / "scenarios"
+#: Scene variants: named side questions on a paper scene (`variants`).
+VARIANT_DIR = SCENARIO_DIR / "variants"
+#: Environment variable naming directories of a researcher's own scenes (`scenario_dirs`).
+USER_SCENARIOS_ENV = "EKT_SCENARIOS"
 #: The paper's cases (Gollin, Berzi & Bowman 2017, Sec. 2.1 and 4): the scenes its claims are about.
 PAPER_MATRIX = SCENARIO_DIR / "paper_matrix.toml"
 
@@ -266,12 +271,20 @@ def _check_int(bad, name, v, lo, hi) -> None:
         raise bad(f"{name} must satisfy {lo} <= {name.split('.')[-1]} <= {hi}; got {v!r}")
 
 
+def did_you_mean(name: str, known) -> str:
+    """`` (did you mean 'x'?)`` for the nearest of ``known`` (difflib, cutoff 0.6), else ``""``."""
+    import difflib
+
+    close = difflib.get_close_matches(str(name), [str(k) for k in known], n=1, cutoff=0.6)
+    return f" (did you mean {close[0]!r}?)" if close else ""
+
+
 def _reject_unknown(where: str, table: str, got: dict, allowed: set[str]) -> None:
     unknown = sorted(set(got) - allowed)
     if unknown:
         key = f"{table}.{unknown[0]}" if table else unknown[0]
         raise ValueError(
-            f"{where}: unknown key {key!r}; allowed keys"
+            f"{where}: unknown key {key!r}{did_you_mean(unknown[0], allowed)}; allowed keys"
             f"{' in [' + table + ']' if table else ''}: {', '.join(sorted(allowed))}"
         )
 
@@ -389,31 +402,99 @@ def load_file(path: str | Path) -> list[Scenario]:
     return expand_matrix(data, str(path)) if "matrix" in data else [load(path)]
 
 
-def load_all(directory: str | Path | None = None) -> list[Scenario]:
-    """All scenarios of a directory (default `SCENARIO_DIR`): its matrix files expanded and its
-    single-scenario files, sorted by id; an id defined twice is an error."""
-    d = Path(directory) if directory else SCENARIO_DIR
-    if not d.is_dir():
-        raise FileNotFoundError(f"scenario directory not found: {d}")
+def scenario_dirs() -> list[Path]:
+    """Where scenes are read from, in order: the project's `SCENARIO_DIR`, then each directory of
+    the environment variable `USER_SCENARIOS_ENV` (``os.pathsep``-separated): a researcher's own
+    scenes, kept outside the project, listed, run, validated and reported like the paper's."""
+    extra = [Path(p).expanduser() for p in os.environ.get(USER_SCENARIOS_ENV, "").split(os.pathsep) if p.strip()]
+    return [SCENARIO_DIR, *extra]
+
+
+def load_all(directory: str | Path | None = None, errors: list[str] | None = None) -> list[Scenario]:
+    """All scenarios of a directory (default: every one of `scenario_dirs`): its matrix files
+    expanded and its single-scenario files, sorted by id; an id defined twice is an error.
+
+    With ``errors`` (a list), a file that does not load is skipped and its one-line message
+    appended there, so one bad file does not block every other scene; without it the first bad
+    file raises."""
+    dirs = [Path(directory)] if directory else scenario_dirs()
+    for d in dirs:
+        if not d.is_dir():
+            raise FileNotFoundError(f"scenario directory not found: {d}")
     out: dict[str, Scenario] = {}
-    for p in sorted(d.glob("*.toml")):
-        for sc in load_file(p):
-            if sc.id in out:
-                raise ValueError(f"{p}: scenario id {sc.id!r} is also defined in {out[sc.id].source}")
-            out[sc.id] = sc
+    for d in dirs:
+        for p in sorted(d.glob("*.toml")):
+            try:
+                scs = load_file(p)
+                for sc in scs:
+                    if sc.id in out:
+                        raise ValueError(f"{p}: scenario id {sc.id!r} is also defined in {out[sc.id].source}")
+            except ValueError as exc:
+                if errors is None:
+                    raise
+                msg = str(exc)
+                errors.append(msg if str(p) in msg else f"{p}: {msg}")
+                continue
+            out.update({sc.id: sc for sc in scs})
     return sorted(out.values(), key=lambda s: s.id)
 
 
+def variants() -> list[Scenario]:
+    """The scene variants (`VARIANT_DIR`): named side questions on a paper scene (another base,
+    another channel width), run and reported beside the paper's scenes, never in their claims."""
+    return load_all(VARIANT_DIR) if VARIANT_DIR.is_dir() else []
+
+
 def get(scenario_id: str, directory: str | Path | None = None) -> Scenario:
-    """The scenario with this id (a path to a single-scenario .toml file is also accepted)."""
+    """The scenario with this id: a scene of `scenario_dirs` (or of ``directory``), a scene
+    variant, or a path to a single-scenario .toml file. An unknown id names the nearest known
+    one; a known id whose file does not load raises that file's message."""
     p = Path(scenario_id)
     if p.suffix == ".toml" and p.exists():
         return load(p)
-    d = Path(directory) if directory else SCENARIO_DIR
-    scs = {s.id: s for s in load_all(d)} if d.is_dir() else {}
-    if scenario_id not in scs:
-        raise ValueError(f"unknown scenario {scenario_id!r}; known: {', '.join(scs)}")
-    return scs[scenario_id]
+    errors: list[str] = []
+    scs = {s.id: s for s in load_all(directory, errors)}
+    if directory is None:
+        for v in variants():
+            scs.setdefault(v.id, v)
+    if scenario_id in scs:
+        return scs[scenario_id]
+    for e in errors:  # the scene is there but its file is invalid: say so, not "unknown"
+        if f"{scenario_id}.toml" in e or f"scenario {scenario_id!r}" in e:
+            raise ValueError(e)
+    raise ValueError(f"unknown scenario {scenario_id!r}{did_you_mean(scenario_id, scs)}; "
+                     f"`harness scenarios` lists them (known: {', '.join(scs)})")
+
+
+#: A minimal scene file (`harness scenarios --template`): every key, with its meaning and range.
+TEMPLATE = """\
+# A scene of your own: save as <id>.toml in a directory named by EKT_SCENARIOS (or give the
+# file's path to harness run / validate). Units d = rho_p = g = 1. Strict: an unknown key or a
+# value out of range is an error naming the field and the allowed range.
+id = "en0.8-th25"          # must equal the file name stem; lower case, digits, . _ -
+description = "e_n = 0.8, theta = 25 deg, no sidewalls"
+en = 0.8                   # normal restitution, 0 < e_n <= 1
+theta = 25.0               # inclination (degrees), 0 < theta < 90
+mu = 0.45                  # particle friction (0 switches tangential forces and rotation off)
+kn = 2.0e5                 # normal stiffness, m g / d (the paper's)
+seed = 1                   # base layout, initial lattice jitter and velocities
+
+[geometry]
+lx = 20.0                  # down-slope period (d)
+ly = 10.0                  # spanwise period, or the channel width with [sidewalls] (d)
+lz = 60.0                  # cell height (d), far above the free surface
+n_flowing = 3500           # flowing spheres (hold-up M = n_flowing (pi/6) / (lx ly))
+n_base = 130               # glued base spheres; 130 on 20 x 10 d give the paper's mean edge gap ~0.4 d
+edge_gap = 0.4             # stated mean edge gap (d): the printed-psi variant; EKT uses the measured one
+
+[output]
+stresses = true            # contact forces in the snapshots (stress, energy-flux profiles)
+
+# Uncomment for flat frictional sidewalls at y = 0 and y = ly:
+# [sidewalls]
+# mu_wall = 0.35           # particle-wall friction
+# mu_w_effective = 0.15    # effective wall friction for the continuum model (eq. 51)
+"""
 
 
 def paper_scenes() -> dict[str, Scenario]:
@@ -428,5 +509,6 @@ def paper_scenes() -> dict[str, Scenario]:
     return {s.id: s for s in load_file(PAPER_MATRIX)}
 
 
-__all__ = ["Scenario", "paper_scenes", "PAPER_MATRIX", "load", "load_file", "load_all", "get", "from_dict", "expand_matrix", "SCENARIO_DIR",
+__all__ = ["Scenario", "paper_scenes", "PAPER_MATRIX", "scenario_dirs", "variants", "TEMPLATE", "USER_SCENARIOS_ENV",
+           "did_you_mean", "load", "load_file", "load_all", "get", "from_dict", "expand_matrix", "SCENARIO_DIR",
            "PARTICLE_VOLUME"]

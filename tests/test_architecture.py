@@ -7,7 +7,7 @@ this list, never one below it:
     DEM                            harness (package), harness.scenarios, harness.snapshot,
                                    harness.dem* (the DEM core and its engines)
     coarse-graining                harness.coarse_grain, harness.cg*, harness.energy_budget,
-                                   harness.top_layer
+                                   harness.top_layer, harness.boundary_values
     validation                     validation.*
     CLI                            harness.cli, harness.commands.* (the only layer that knows all)
 
@@ -30,7 +30,8 @@ PACKAGES = ("continuum", "harness", "validation")
 LAYERS = (
     ("continuum", ("continuum",)),
     ("DEM", ("harness", "harness.scenarios", "harness.snapshot", "harness.dem")),
-    ("coarse-graining", ("harness.coarse_grain", "harness.cg", "harness.energy_budget", "harness.top_layer")),
+    ("coarse-graining", ("harness.coarse_grain", "harness.cg", "harness.energy_budget", "harness.top_layer",
+                         "harness.boundary_values")),
     ("validation", ("validation",)),
     ("CLI", ("harness.cli", "harness.commands")),
 )

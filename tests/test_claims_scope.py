@@ -112,3 +112,19 @@ def test_dem_claims_below_paper_level_are_not_verdicts_but_are_shown():
 def test_every_row_has_the_beyond_column():
     rows = claims.claims_table({"scenarios": {}})
     assert all("beyond" in r for r in rows)
+
+
+def test_the_constitutive_rows_are_judged_on_the_paper_scenes():
+    """A law row reads the paper scenes' fitted factors; a user's scene with a perfect law does
+    not make it hold."""
+    res = _paper_results()
+    summ = [{"law": "p", "region": "core", "ratio": 1.3, "ratio_se": 0.02, "n_points": 100}]
+    for s in res["scenarios"].values():
+        s["constitutive"] = {"status": "ok", "en": s["scenario"]["en"], "theta": s["scenario"]["theta"],
+                             "summary_w1": summ}
+    v = _verdicts(res)
+    assert v["L21"] == "not reproduced"
+    user = _user_scene(res)
+    user["scenarios"]["en0.8-th25"]["constitutive"] = {"status": "ok", "en": 0.8, "theta": 25.0, "summary_w1": [
+        {"law": "p", "region": "core", "ratio": 1.0, "ratio_se": 0.001, "n_points": 100}]}
+    assert _verdicts(user)["L21"] == "not reproduced"

@@ -119,9 +119,10 @@ def test_claim_existence_verdicts():
 
 def test_claims_table_has_a_verdict_per_row_even_without_data():
     rows = claims.claims_table({"scenarios": {}})
-    # one row per claim function, claim 1a per closure gives one row per (route, closure)
+    # one row per claim function, claim 1a per closure gives one row per (route, closure), the
+    # constitutive laws one row per law
     n_closure_rows = 2 * len(claims.EXISTENCE_CLOSURES)
-    assert len(rows) == len(claims.CLAIMS) - 1 + n_closure_rows
+    assert len(rows) == len(claims.CLAIMS) - 2 + n_closure_rows + len(claims.LAW_ROWS)
     assert all(r["verdict"] in claims.VERDICTS for r in rows)
     assert all(r["verdict"] == "not tested" for r in rows)
     json.dumps(rows)

@@ -241,6 +241,8 @@ def build(results: dict[str, Any], out_dir: Path) -> Path:
     sections.append(extra.engine_agreement_committed(results, out_dir))
     sections.append(extra.dem_data_set(results, out_dir))
     sections.append(extra.dem_boundaries(results, out_dir))
+    sections.append(extra.base_handoff(results, out_dir))
+    sections.append(extra.constitutive_laws(results, out_dir, fig_dir))
     sections.append(extra.energy_budget(results, out_dir))
     sections.append(extra.top_layer(results, out_dir))
 

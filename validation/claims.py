@@ -345,6 +345,44 @@ def claim_dem_boundaries_core(results: Results) -> dict[str, str]:
 
 
 
+#: Tolerance of the constitutive rows: a law "holds in the DEM core" when its fitted factor is
+#: within 10 % of 1 for every e_n (the level of EKT–DEM agreement the paper's figures show, as
+#: `CORE_TOL`; the factors' own errors are 1–5 %).
+LAW_TOL = 0.10
+#: The laws stated as rows beyond the paper: (row id, law key of `harness.constitutive_tests`, text).
+LAW_ROWS = (("L21", "p", "eq. 21, p = f1 T"), ("L22", "s", "eq. 22, s = f2 T^½ u′ (the viscosity)"),
+            ("L23", "Gamma", "eq. 23, Γ = f3 T^{3/2}/L with L of eq. 28"),
+            ("L24", "Q", "eq. 24, Q = −f4 T^½ T′ − f5 T^{3/2} ν′ (where resolved)"))
+
+
+def claim_constitutive_laws(results: Results) -> list[dict[str, str]]:
+    """Beyond the paper: each constitutive law against the DEM core, from the fitted factors of
+    `harness.constitutive_tests.fit_factors` over the sweep's steady scenes."""
+    from harness import constitutive_tests as ct
+
+    per = {}
+    for sid, s in results.get("scenarios", {}).items():
+        c = s.get("constitutive") or {}
+        if c.get("status") == "ok" and not s["scenario"].get("sidewalls"):
+            per[sid] = {"en": c["en"], "theta": c["theta"], "summary": c["summary_w1"]}
+    rows = []
+    fits = ct.fit_factors(per, "core") if per else []
+    for cid, law, text in LAW_ROWS:
+        claim = f"Beyond the paper: {text} holds in the DEM core within {LAW_TOL:.0%} (every e_n)."
+        got = [f for f in fits if f["law"] == law and f["en"] != "all"]
+        if not got:
+            rows.append(_row(cid, claim, "no steady DEM core with the fields this law needs", "not tested",
+                             "needs steady DEM profiles with Γ (pointwise tests)"))
+            continue
+        ev = "; ".join(f"e_n {f['en']:g}: factor {f['factor']:.3f} ± {f['factor_se']:.3f} ({f['n_scenes']} scenes)"
+                       for f in got)
+        ok = all(abs(f["factor"] - 1.0) <= LAW_TOL for f in got)
+        rows.append(_row(cid, claim, ev, "reproduced" if ok else "not reproduced",
+                         f"factor = DEM/law in the core, w = 1 d (eq. 17), weighted over the scenes; within {LAW_TOL:.0%} "
+                         "of 1 at every e_n for 'reproduced'"))
+    return rows
+
+
 #: The committed existence maps (validation/bvp_existence.py, validation/bvp_vs_fipy.py).
 EXISTENCE_DIR = Path(__file__).resolve().parent / "results"
 EXISTENCE_CLOSURES = ("printed", "printed_cos", "mfp_ballistic", "full_pressure")
@@ -401,14 +439,14 @@ CLAIMS: tuple[Callable[[Results], "dict[str, str] | list[dict[str, str]]"], ...]
     claim_existence_full, claim_existence_algebraic, claim_measured_base, claim_dem_layers,
     claim_scale_dependency, claim_wall_friction, claim_dem_range, claim_sidewall_oscillation,
     claim_ekt_beats_baselines,
-    claim_dem_boundaries_core, claim_existence_per_closure,
+    claim_dem_boundaries_core, claim_existence_per_closure, claim_constitutive_laws,
 )
 
 
 #: The level the DEM claims are judged at: the paper's own parameters (full tile, k_n = 2e5).
 CLAIM_LEVEL = "paper"
 #: Claims whose evidence is the DEM of the paper's scenes without sidewalls.
-DEM_CLAIMS = ("3", "4", "6", "B1", "B2")
+DEM_CLAIMS = ("3", "4", "6", "B1", "B2", "L21", "L22", "L23", "L24")
 #: Claims whose evidence is the DEM of the paper's sidewall scenes (at the best committed level
 #: from ``SIDEWALL_MIN_LEVEL`` up: the paper's 27 500-sphere scene exceeds one machine, the
 #: matrix's reduced sidewall family stands in for it and is named in the evidence).
@@ -505,7 +543,7 @@ def _beyond(fn: Callable, beyond: Results, paper_row: dict[str, str]) -> str:
 CLAIM_IDS = {claim_existence_full: "1a", claim_existence_algebraic: "1b", claim_measured_base: "2",
              claim_dem_layers: "3", claim_scale_dependency: "4", claim_wall_friction: "5", claim_dem_range: "6",
              claim_sidewall_oscillation: "6b", claim_ekt_beats_baselines: "B1", claim_dem_boundaries_core: "B2",
-             claim_existence_per_closure: "1a[per closure]"}
+             claim_existence_per_closure: "1a[per closure]", claim_constitutive_laws: "L"}
 
 
 def claims_table(results: Results) -> list[dict[str, str]]:

@@ -162,6 +162,52 @@ def plot_pressure_ratio(
     return _save(fig, path, pd.DataFrame(rows, columns=["w", "z", "nu", "p_over_T", "base_region"]))
 
 
+#: One colour per e_n in the constitutive-law figures.
+EN_COLOUR = {0.5: "C0", 0.6: "C2", 0.7: "C3"}
+
+
+@_styled
+def plot_constitutive(path: Path, scenes: Mapping[str, Mapping[str, Any]], laws: Sequence[str],
+                      labels: Mapping[str, str], every: int = 6) -> list[Path]:
+    """DEM / law ratios against ν (paper Fig. 5 style), one panel per law: DEM symbols with error
+    bars (every ``every``-th point of the w = 1 d profile, core filled, base and top layers open),
+    one colour per e_n, the law (ratio 1) as a line. ``scenes``: {id: {"en", "points"}}."""
+    n = len(laws)
+    fig, axes = _subplots(1, n, figsize=(2.6 * n, 2.9), sharey=False)
+    axes = np.atleast_1d(axes)
+    rows = []
+    seen = set()
+    for ax, law in zip(axes, laws):
+        ax.axhline(1.0, color="k", lw=1.0)
+        for sid, d in scenes.items():
+            pts = d["points"]
+            col = EN_COLOUR.get(round(float(d["en"]), 1), "C7")
+            for region, filled in (("core", True), ("base", False), ("top", False)):
+                m = (pts["region"] == region).to_numpy() & np.isfinite(pts[f"ratio_{law}"].to_numpy(float))
+                idx = np.nonzero(m)[0][::every]
+                if not len(idx):
+                    continue
+                lab = f"e_n = {d['en']:g}" if (d["en"], filled) not in seen and filled else None
+                seen.add((d["en"], filled)) if filled else None
+                ax.errorbar(pts["nu"].to_numpy()[idx], pts[f"ratio_{law}"].to_numpy()[idx],
+                            yerr=np.nan_to_num(pts[f"ratio_{law}_se"].to_numpy()[idx]), fmt="o", ms=3,
+                            mfc=col if filled else "none", color=col, ecolor=col, elinewidth=0.6, capsize=0,
+                            label=lab)
+                rows += [dict(scenario=sid, en=d["en"], law=law, region=region, z=z, nu=a, ratio=r, ratio_se=e)
+                         for z, a, r, e in zip(pts["z"].to_numpy()[idx], pts["nu"].to_numpy()[idx],
+                                               pts[f"ratio_{law}"].to_numpy()[idx],
+                                               pts[f"ratio_{law}_se"].to_numpy()[idx])]
+        ax.set_xlabel(r"$\nu$")
+        ax.set_title(labels.get(law, law), fontsize=7)
+    axes[0].set_ylabel("DEM / law")
+    handles, labs = axes[0].get_legend_handles_labels()
+    if handles:  # one shared legend below the panels, off the data
+        fig.legend(handles, labs, loc="lower center", ncol=len(handles), frameon=False, fontsize=7,
+                   bbox_to_anchor=(0.5, -0.08))
+    return _save(fig, path, pd.DataFrame(rows, columns=["scenario", "en", "law", "region", "z", "nu", "ratio",
+                                                        "ratio_se"]))
+
+
 @_styled
 def plot_stress_ratio(path: Path, series: Sequence[Mapping[str, Any]]) -> list[Path]:
     """Spanwise-averaged s/p against z with sidewalls, with the fitted line of eq. 51 (paper Fig. 9).

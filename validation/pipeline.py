@@ -35,22 +35,28 @@ OTHER_ENGINE = {"lammps": "yade", "yade": "lammps"}
 
 
 def scenario_dict(sc) -> dict[str, Any]:
-    return {"id": sc.id, "en": sc.en, "theta": sc.theta, "sidewalls": bool(sc.sidewalls),
-            "n_flowing": getattr(sc, "n_flowing", None),
-            "effects": list(sc.effects()) if hasattr(sc, "effects") else []}
+    out = {"id": sc.id, "en": sc.en, "theta": sc.theta, "sidewalls": bool(sc.sidewalls),
+           "n_flowing": getattr(sc, "n_flowing", None),
+           "effects": list(sc.effects()) if hasattr(sc, "effects") else []}
+    if hasattr(sc, "base_gap"):  # the glued layer both sides describe (harness.base_layer)
+        out.update(n_base=sc.n_base, lx=sc.lx, ly=sc.ly, edge_gap_stated=sc.edge_gap,
+                   base_gap_measured=sc.base_gap("measured"))
+    return out
 
 
-def load_scenarios(ids: list[str] | None) -> list:
+def load_scenarios(ids: list[str] | None, log=None) -> list:
+    """The sweep's scenes: every scene (an invalid file is reported through ``log`` and skipped,
+    so it blocks no other scene) or the named ones (an invalid or unknown one is an error)."""
     from harness import scenarios as scn
 
-    all_sc = scn.load_all()
+    bad: list[str] = []
+    all_sc = scn.load_all(errors=bad)
+    for msg in bad:
+        (log or (lambda m: None))(f"invalid scenario file skipped: {msg}")
     if not ids:
         return list(all_sc)
     by_id = {s.id: s for s in all_sc}
-    missing = [i for i in ids if i not in by_id]
-    if missing:
-        raise ValueError(f"unknown scenario id(s) {missing}; `harness scenarios` lists the valid ones")
-    return [by_id[i] for i in ids]
+    return [by_id[i] if i in by_id else scn.get(i) for i in ids]
 
 
 def _scenario(cache: Cache, sc, cfg: ValidateConfig, runs: dict[str, dict], compute: bool,
@@ -91,6 +97,8 @@ def _scenario(cache: Cache, sc, cfg: ValidateConfig, runs: dict[str, dict], comp
     if dem.get("profile") is not None:
         entry["energy_budget"] = guard("energy_budget", sc.id, lambda: cmpr.energy_budget(sc, dem), cfg.log)
         entry["top_layer"] = guard("top_layer", sc.id, lambda: cmpr.top_layer(sc, dem), cfg.log)
+        if not sc.sidewalls:  # the laws of the periodic flow (a sidewall profile is spanwise averaged)
+            entry["constitutive"] = guard("constitutive", sc.id, lambda: cmpr.constitutive(sc, dem), cfg.log)
         top = (entry["top_layer"] or {}).get("measured")
         entry["dem_bc_routes"] = with_dem_boundaries(cache, sc.id, model, top, cmpr.base_values(dem), cfg,
                                                      cache_only=not compute)
@@ -149,7 +157,9 @@ def run_validate(ids: list[str] | None, cfg: ValidateConfig, cache_only: bool = 
 def _sweep(ids: list[str] | None, cfg: ValidateConfig, cache_only: bool,
            runs: dict[str, dict[str, Any]] | None = None) -> dict[str, Any]:
     selected = load_scenarios(ids)
-    everything = load_scenarios(None)
+    everything = load_scenarios(None, cfg.log)
+    # a named scene outside the scene directories (a variant, a file path) is swept too
+    everything += [s for s in selected if s.id not in {e.id for e in everything}]
     sel_ids = {s.id for s in selected}
     cache = Cache(cfg.cache_root)
     results: dict[str, Any] = {"fidelity": cfg.fidelity, "engine": cfg.engine, "scenarios": {}, "routes": list(cfg.routes)}
@@ -160,7 +170,8 @@ def _sweep(ids: list[str] | None, cfg: ValidateConfig, cache_only: bool,
     for n, sc in enumerate(everything, 1):
         compute = (not cache_only) and sc.id in sel_ids
         if cfg.plan is None:
-            cfg.log(f"[{n}/{len(everything)}] {sc.id}" + ("" if compute else " (from cache)"))
+            cfg.log(f"[{n}/{len(everything)}] {sc.id}" + ("" if compute else (
+                " (from cache)" if cache_only or not ids else " (not in this sweep: cached results only, if any)")))
         results["scenarios"][sc.id] = _scenario(cache, sc, cfg, runs, compute)
 
     results["variant_scenes"] = guard("variant_scenes", "all", lambda: {"scenes": _variant_scenes(

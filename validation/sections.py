@@ -256,8 +256,107 @@ def _provisional_agreement(results: dict[str, Any], out_dir: Path) -> str:
                                                    "t_first", "t_last", "quantity", "steady"))) + figs)
 
 
+#: The paper's measured base values at e_n = 0.7, θ = 26° (Fig. 8).
+PAPER_BASE = {"u_b": 2.26, "Q_b": -0.13}
+
+
+def base_handoff(results: dict[str, Any], out_dir: Path) -> tuple[str, str]:
+    """The base both sides describe (per base family: n_base, measured gap l, ψ) and the
+    sharp-interface base values the DEM hands to EKT, beside the kernel values at z_b per width."""
+    import math
+
+    title = "The base handed to EKT: one base, sharp-interface values"
+    fam: dict[tuple, dict[str, Any]] = {}
+    rows = []
+    every = {**results.get("scenarios", {}), **(results.get("variant_scenes") or {})}
+    for sid, e in every.items():
+        sc = e.get("scenario") or {}
+        if "n_base" in sc:
+            key = (sc["n_base"], sc.get("lx"), sc.get("ly"), sc["sidewalls"])
+            f = fam.setdefault(key, {"n_base": sc["n_base"], "tile": f"{sc.get('lx'):g} x {sc.get('ly'):g} d",
+                                     "sidewalls": sc["sidewalls"], "l_measured": sc["base_gap_measured"],
+                                     "psi_measured": math.asin(min(1.0, (1 + sc["base_gap_measured"]) / 2)),
+                                     "l_stated": sc["edge_gap_stated"],
+                                     "psi_printed": math.asin(min(1.0, (1 + sc["edge_gap_stated"]) / 2)), "scenes": 0})
+            f["scenes"] += 1
+        b = (e.get("dem") or {}).get("base_sharp")
+        if not b:
+            continue
+        r = {"scenario": sid, **{k: v for k, v in b.items() if not isinstance(v, (dict, list))}}
+        if sc.get("en") == 0.7 and sc.get("theta") == 26.0 and not sc.get("sidewalls"):
+            r.update(paper_u_b=PAPER_BASE["u_b"], paper_Q_b=PAPER_BASE["Q_b"])
+        rows.append(r)
+    frows = sorted(fam.values(), key=lambda f: (f["sidewalls"], f["n_base"]))
+    report.write_table(out_dir, "base_families", frows)
+    report.write_table(out_dir, "base_handoff", rows)
+    text = ("<p>Every scene's glued layer is generated once (<code>harness.base_layer</code>) and both engines "
+            "receive its coordinates; its mean edge gap l (Delaunay neighbours, each pair once) gives Richman's "
+            "sin ψ = (1 + l)/2, which EKT uses for that scene (the printed ψ, from the stated l, is the named "
+            "variant <code>--psi printed</code>).</p>" + report.table_html(frows, _cols(frows, ("n_base", "tile"))))
+    if not rows:
+        return title, text + _missing("sharp-interface base values (no DEM profiles in this sweep)")
+    text += ("<p>Base values in the sharp-interface sense (Weinhart et al. 2012): kernel-free sums over the base "
+             "contacts. s_b = basal drag (against s_b_momentum = sin θ × the flowing weight per area); slip work = "
+             "−Σ F_x v_x / A; u_b = slip work / s_b; D_b = −Σ F·v / A; Q_b = Σ (F_y v_y + F_z v_z) / A = slip work − "
+             "D_b. Entries coarse-grained before the slip and fluctuation powers were recorded have s_b and D_b "
+             "only (u_b_source says so); there the DEM-base solves fall back to the w = 1 values at z = 1.5 d "
+             "(<code>*_cg_w1</code>), which the width changes two- to threefold (compare <code>*_cg_w01</code>). "
+             "The paper's Fig. 8 values (e_n 0.7, 26°) are shown beside: its negative Q_b is the sign of the "
+             "sharp definition (the base takes fluctuation energy), which no kernel value at z_b reproduces.</p>"
+             + report.table_html(rows, _cols(rows, ("scenario", "s_b", "s_b_momentum", "D_b", "slip_work", "u_b",
+                                                    "Q_b", "u_b_source", "paper_u_b", "paper_Q_b"))))
+    return title, text
+
+
+def constitutive_laws(results: dict[str, Any], out_dir: Path, fig_dir: Path) -> tuple[str, str]:
+    """EKT's constitutive laws against the DEM, point by point (`harness.constitutive_tests`):
+    per scene and region the median DEM/law ratio, the factors fitted over the paper scenes'
+    cores (per law, and per law and e_n), and the figure of the ratios against ν."""
+    from harness import constitutive_tests as ct
+    from harness.scenarios import paper_scenes
+
+    title = "Constitutive laws against DEM"
+    paper = set(paper_scenes())
+    every = {**results.get("scenarios", {}), **(results.get("variant_scenes") or {})}
+    rows, per_paper, fig_scenes = [], {}, {}
+    for sid, e in every.items():
+        c = e.get("constitutive") or {}
+        if c.get("status") != "ok":
+            continue
+        kind = "paper" if sid in paper else "beyond the paper"
+        for name in ("w1", "w01"):
+            for r in c.get(f"summary_{name}", []):
+                rows.append({"scenario": sid, "kind": kind, "width": name, "en": c["en"], "theta": c["theta"], **r})
+        if sid in paper:
+            per_paper[sid] = {"en": c["en"], "theta": c["theta"], "summary": c["summary_w1"]}
+            fig_scenes[sid] = {"en": c["en"], "points": c["points_w1"]}
+    report.write_table(out_dir, "constitutive_ratios", rows)
+    if not rows:
+        return title, _missing("pointwise constitutive tests (no steady DEM profile with Γ in this sweep)")
+    fits = ct.fit_factors(per_paper, "core") if per_paper else []
+    report.write_table(out_dir, "constitutive_factors", fits)
+    text = ("<p>Each law's prediction at the DEM's own ν, T, u′ against the DEM's measured value, point by point "
+            "(w = 1 d with eq. 17; w = 0.1 d shown, never fitted: its ν is a density of centres in the layers). "
+            "A ratio of 1 is the law. Factors: inverse-variance weighted mean of the paper scenes' core ratios, "
+            "the error at least the between-scene scatter / √n; <code>differs</code> = more than two errors "
+            "from 1. Eq. 24 is evaluated only where its predicted flux exceeds three times its propagated "
+            "error; eq. 20 (the balance itself) where Q′ is resolved, which in the cores it is not.</p>")
+    text += report.table_html(fits, _cols(fits, ("law", "en", "factor", "factor_se", "differs", "n_scenes")))
+    if fig_scenes:
+        png = fig_dir / "constitutive_laws.png"
+        laws = ("p", "s", "Gamma", "L")
+        figures.plot_constitutive(png, fig_scenes, laws, ct.LAWS)
+        text += report.figure_html(png, "DEM/law ratio against ν for eqs. 21, 22, 23 and 28 (paper scenes, w = 1 d; "
+                                   "filled: core, open: base and top layers; every sixth point). Look at how far "
+                                   "each e_n's cloud sits from 1 and whether it moves with ν.", out_dir)
+    core = [r for r in rows if r["region"] == "core" and r["width"] == "w1"]
+    text += "<h3>Per scene, core, w = 1 d</h3>" + report.table_html(core, _cols(core, ("scenario", "kind", "law", "ratio",
+                                                                                       "ratio_se", "n_points")))
+    return title, text
+
+
 def energy_budget(results: dict[str, Any], out_dir: Path) -> tuple[str, str]:
-    title = "DEM energy budget closure (issue 13.2)"
+    title = "DEM energy budget closure"
     rows, missing = [], []
     for sid, e in results["scenarios"].items():
         b = e.get("energy_budget")
@@ -272,8 +371,12 @@ def energy_budget(results: dict[str, Any], out_dir: Path) -> tuple[str, str]:
         return title, _missing("energy budget (harness.energy_budget on the DEM profiles with Γ)"
                                + (f" — {missing[0]}" if missing else ""))
     return title, ("<p>Steady balance dQ/dz = s du/dz − Γ integrated over the flow, ∫(s u′ − Γ) dz = Q_t − Q_b, "
-                   "and at the base slip work − base dissipation = Q_b; residuals against their propagated "
-                   "statistical errors.</p>" + report.table_html(rows, _cols(rows, ("scenario",))))
+                   "and below z_b: Q_b = ∫ (production − Γ) dz from the grid's bottom (<code>base_closes</code>); "
+                   "residuals against their propagated statistical errors. <code>slip_work</code> and "
+                   "<code>slip_work_minus_base_power</code> here use the w = 1 kernel values s, u at z_b, which are not "
+                   "the traction and slip of the base: the relation slip work − base dissipation = Q_b holds for the "
+                   "sharp-interface values (section 'The base handed to EKT'), not for these.</p>"
+                   + report.table_html(rows, _cols(rows, ("scenario",))))
 
 
 def top_layer(results: dict[str, Any], out_dir: Path) -> tuple[str, str]:

@@ -276,6 +276,26 @@ def energy_budget(sc, dem: dict[str, Any]) -> dict[str, Any]:
     return {"status": "ok", **r}
 
 
+def constitutive(sc, dem: dict[str, Any]) -> dict[str, Any]:
+    """EKT's constitutive laws point by point against one steady DEM profile
+    (`harness.constitutive_tests`): the per-point ratios at w = 1 d (eq. 17) and 0.1 d, and their
+    per-region summaries."""
+    from harness import constitutive_tests as ct
+
+    profs = dem.get("profiles") or {}
+    if "w1" not in profs:
+        return _not_run("no DEM profile")
+    out: dict[str, Any] = {"status": "ok", "en": sc.en, "theta": sc.theta}
+    for name, w in (("w1", 1.0), ("w01", 0.1)):
+        if name in profs and "Gamma" in profs[name]:
+            pts = ct.pointwise(profs[name], sc.en, sc.mu, w=w)
+            out[f"points_{name}"] = pts
+            out[f"summary_{name}"] = ct.summarize(pts, w)
+    if "summary_w1" not in out:
+        return _not_run("the DEM profiles have no dissipation-rate column Gamma (re-export with the current CG)")
+    return out
+
+
 def top_layer(sc, dem: dict[str, Any]) -> dict[str, Any]:
     """Top-of-layer values at the candidate placements against eqs. 36–38 (issue 13.3):
     ``rows`` for the report (`harness.top_layer.top_table`) and ``measured`` (the ``pressure``
@@ -296,9 +316,19 @@ def top_layer(sc, dem: dict[str, Any]) -> dict[str, Any]:
     return out
 
 
-def base_values(dem: dict[str, Any]) -> dict[str, float] | None:
-    """u_b and Q_b at z = 1.5 d of the DEM profile, for the measured-base continuum variant."""
+def base_values(dem: dict[str, Any]) -> dict[str, Any] | None:
+    """u_b and Q_b for the measured-base continuum variant: the sharp-interface values
+    (`harness.boundary_values`: the base contacts' drag-weighted slip velocity and fluctuation
+    power) where the entry has them, else the w = 1 profile at z = 1.5 d, with ``basis`` saying
+    which. ``u_b_cg_w1``, ``Q_b_cg_w1``: the w = 1 values, kept beside."""
+    def ok(v):
+        return v is not None and math.isfinite(v)
+
+    cg = {"u_b_cg_w1": dem.get("u_b"), "Q_b_cg_w1": dem.get("Q_b")}
+    if ok(dem.get("u_b_sharp")) and ok(dem.get("Q_b_sharp")):
+        return {"u_b": float(dem["u_b_sharp"]), "Q_b": float(dem["Q_b_sharp"]), "basis": "sharp interface", **cg}
     u_b, Q_b = dem.get("u_b"), dem.get("Q_b")
-    if u_b is None or Q_b is None or not (math.isfinite(u_b) and math.isfinite(Q_b)):
+    if not (ok(u_b) and ok(Q_b)):
         return None
-    return {"u_b": float(u_b), "Q_b": float(Q_b)}
+    return {"u_b": float(u_b), "Q_b": float(Q_b), "basis": "CG at w = 1 d, z = 1.5 d (no base-contact powers in "
+            "this entry)", **cg}

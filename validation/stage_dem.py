@@ -70,9 +70,11 @@ def _at(p: pd.DataFrame, col: str, z0: float) -> tuple[float, float]:
     return float(np.interp(z0, z, p[col])), se
 
 
-def dem_numbers(profiles: dict[str, pd.DataFrame]) -> dict[str, Any]:
+def dem_numbers(profiles: dict[str, pd.DataFrame], theta_deg: float | None = None) -> dict[str, Any]:
     """Scalars the report needs from the CG profiles, each with its standard error (``*_se``):
-    u_b, Q_b at z = 1.5 d; h; core ν, T, u; core T at each CG width; u at the surface."""
+    u_b, Q_b of the w = 1 profile at z = 1.5 d; h; core ν, T, u; core T at each CG width; u at
+    the surface; with ``theta_deg``, the sharp-interface base values (``*_sharp`` and
+    ``base_sharp``, `harness.boundary_values`)."""
     p = profiles["w1"]
     h = compare.free_surface(p["z"].to_numpy(), p["nu"].to_numpy())
     out: dict[str, Any] = {"h": h}
@@ -86,6 +88,13 @@ def dem_numbers(profiles: dict[str, pd.DataFrame]) -> dict[str, Any]:
         out["T_core_w1"] = _core(profiles["w1_raw"], "T", h)[0]
     if "w01" in profiles:
         out["T_core_w01"] = _core(profiles["w01"], "T", h)[0]
+    if theta_deg is not None:  # the sharp-interface base values (harness.boundary_values)
+        from harness.boundary_values import base_values as sharp
+
+        b = sharp(profiles, theta_deg, Z_B)
+        out["base_sharp"] = b
+        for k in ("u_b", "Q_b", "s_b", "szz_b", "D_b", "slip_work"):
+            out[f"{k}_sharp"], out[f"{k}_sharp_se"] = b.get(k, float("nan")), b.get(f"{k}_se", float("nan"))
     return out
 
 
@@ -126,7 +135,7 @@ def committed(sc, cfg: ValidateConfig) -> dict[str, Any] | None:
                                if e.status.get("status") == "ordered" else
                                "committed entry without profiles (legacy layout)")
         return _with_profiles(out, {})
-    out.update(dem_numbers(e.profiles))
+    out.update(dem_numbers(e.profiles, float(sc.theta) if hasattr(sc, "theta") else None))
     out["energy_csv"] = str(e.path / "energy.csv") if (e.path / "energy.csv").exists() else None
     return _with_profiles(out, e.profiles)
 
@@ -163,7 +172,7 @@ def dem_stage(cache: Cache, sc, cfg: ValidateConfig, run: dict[str, Any] | None 
                 eff = prov.get("effective_scenario") or {}
                 profiles = dem_dataset.coarse_grain_run(rdir, bool(sc.sidewalls),
                                                         float(eff.get("lz", getattr(sc, "lz", 60.0))))
-                out.update(dem_numbers(profiles))
+                out.update(dem_numbers(profiles, float(sc.theta)))
             d = cache.dir(sc.id, stage)
             (d / "manifest.json").unlink(missing_ok=True)  # invalidate first, as Cache.put does
             d.mkdir(parents=True, exist_ok=True)

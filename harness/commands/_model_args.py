@@ -36,6 +36,14 @@ def add_model_args(p: argparse.ArgumentParser, theta: bool = True) -> None:
     g.add_argument("--top-shear-scale", type=float, default=1.0,
                    help="variant: factor on the top shear stress s_t only (eq. 37; 1 = as printed)")
     g.add_argument("--base", choices=("richman", "measured"), default="richman", help="base condition")
+    g.add_argument("--edge-gap", type=float, default=None, metavar="L",
+                   help="mean edge gap l of the glued base (d) for Richman's sin psi = (1 + l)/2 (default 0.4: "
+                   "the paper's printed psi = 0.78)")
+    g.add_argument("--base-of", default=None, metavar="SCENARIO",
+                   help="take l from that scene's generated glued layer (harness.base_layer), as harness validate "
+                   "does; --psi printed keeps the scene's stated l instead")
+    g.add_argument("--psi", choices=("measured", "printed"), default="measured",
+                   help="with --base-of: measured (the layer's own gap, default) or printed (the stated 0.4 d)")
     g.add_argument("--u-b", type=float, default=None, help="measured base slip velocity (with --base measured)")
     g.add_argument("--Q-b", type=float, default=None, help="measured base energy flux (with --base measured)")
 
@@ -54,6 +62,17 @@ def parse_top_measured(text: str | None) -> dict[str, float] | None:
         except ValueError:
             raise ValueError(f"--top-measured {key.strip()} must be a number; got {val!r}") from None
     return out
+
+
+def edge_gap_from_args(args: argparse.Namespace) -> float:
+    """l (d) of ``--edge-gap``, or of the ``--base-of`` scene's layer (`harness.scenarios.Scenario.base_gap`)."""
+    if getattr(args, "base_of", None):
+        if args.edge_gap is not None:
+            raise ValueError("--edge-gap and --base-of both set the base's gap; give one")
+        from harness import scenarios
+
+        return scenarios.get(args.base_of).base_gap(args.psi)
+    return 0.4 if getattr(args, "edge_gap", None) is None else float(args.edge_gap)
 
 
 def model_from_args(args: argparse.Namespace, theta_deg: float | None = None) -> EKTModel:
@@ -76,6 +95,7 @@ def model_from_args(args: argparse.Namespace, theta_deg: float | None = None) ->
         top_scale=args.top_scale,
         top_shear_scale=args.top_shear_scale,
         base=args.base,
+        edge_gap=edge_gap_from_args(args),
         u_b_measured=args.u_b,
         Q_b_measured=args.Q_b,
     )

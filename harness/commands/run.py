@@ -66,7 +66,13 @@ def register(sub) -> None:
 def run(args: argparse.Namespace) -> int:
     if args.jobs < 1:
         raise ValueError(f"--jobs must be >= 1; got {args.jobs}")
-    ids = [s.id for s in sc_mod.load_all()] if args.all else args.scenario
+    if args.all:  # one invalid file is reported and skipped; the others run
+        bad: list[str] = []
+        ids = [s.id for s in sc_mod.load_all(errors=bad)]
+        for msg in bad:
+            print(f"harness run: skipping an invalid scenario file: {msg}", file=sys.stderr)
+    else:
+        ids = args.scenario
     if not ids:
         raise ValueError("name at least one scenario (see `harness scenarios`) or use --all")
     scs = [sc_mod.get(i) for i in ids]  # invalid input fails here, before anything runs

@@ -1,0 +1,116 @@
+"""Sharp-interface base values (`harness.boundary_values`) against exact answers and the balances.
+
+Units d = ρ_p = g = 1.
+"""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from harness.boundary_values import base_values
+from harness.cg.averaging import CGAccumulator
+from harness.cg.fields import CGSpec
+from validation import dem_dataset
+
+from test_coarse_grain import M1, contacts, make
+
+ROOT = Path(__file__).resolve().parents[1] / "validation" / "results"
+
+
+def _snapshots(seed=0, n=6):
+    """Flowing spheres in a prescribed shear flow over glued ones, with prescribed base contact
+    forces: each snapshot's base drag, load, slip work and fluctuation power known exactly."""
+    rng = np.random.default_rng(seed)
+    box = (8.0, 8.0, 30.0)
+    out, exact = [], []
+    for k in range(n):
+        base = np.array([[x + 0.5, y + 0.5, 0.5] for x in range(0, 8, 2) for y in range(0, 8, 2)])
+        flow = np.column_stack([rng.uniform(0, 8, 40), rng.uniform(0, 8, 40), rng.uniform(2.5, 8.0, 40)])
+        for i in range(4):  # the four in contact sit on base spheres 0, 5, 10, 15 (centre distance d)
+            off = np.array([0.3, -0.1 * i, 0.0])
+            off[2] = math.sqrt(1.0 - off[0] ** 2 - off[1] ** 2)
+            flow[i] = base[5 * i] + off
+        vel = np.column_stack([0.8 * flow[:, 2] + rng.normal(0, 0.1, 40), rng.normal(0, 0.1, 40),
+                               rng.normal(0, 0.1, 40)])
+        rows, F, V = [], [], []
+        # (the other flowing spheres may overlap: the CG does not care, the snapshot check reads contacts)
+        for i in range(4):  # four base contacts on the four lowest flowing spheres
+            j, b = i, 5 * i
+            c = base[b] + 0.5 * (flow[j] - base[b]) / np.linalg.norm(flow[j] - base[b])
+            f = np.array([-0.6 - 0.1 * k, 0.05 * i, 2.0 + 0.2 * i])
+            rows.append((j, 40 + b, f, c, [0, 0, 0]))
+            F.append(f)
+            V.append(vel[j])
+        F, V = np.array(F), np.array(V)
+        A = box[0] * box[1]
+        exact.append({"base_drag": -F[:, 0].sum() / A, "base_load": F[:, 2].sum() / A,
+                      "base_slip_power": -(F[:, 0] * V[:, 0]).sum() / A,
+                      "base_fluct_power": (F[:, 1] * V[:, 1] + F[:, 2] * V[:, 2]).sum() / A,
+                      "base_power": -(F * V).sum() / A})
+        out.append(make(np.vstack([flow, base]), vel=np.vstack([vel, np.zeros((16, 3))]),
+                        fixed=[False] * 40 + [True] * 16, box=box, contacts=contacts(rows)))
+    return out, exact
+
+
+@pytest.mark.parametrize("w", [1.0, 0.5, 0.25, 0.1])
+def test_sharp_values_equal_the_exact_ones_at_every_width(w):
+    snaps, exact = _snapshots()
+    acc = CGAccumulator(CGSpec(w=w, points=600, z_range=(-4.0, 14.0)))
+    for s in snaps:
+        acc.add(s)
+    b = base_values({"w1": acc.frame()}, theta_deg=26.0)
+    mean = {k: np.mean([e[k] for e in exact]) for k in exact[0]}
+    assert b["s_b"] == pytest.approx(mean["base_drag"], rel=1e-12)
+    assert b["szz_b"] == pytest.approx(mean["base_load"], rel=1e-12)
+    assert b["Q_b"] == pytest.approx(mean["base_fluct_power"], rel=1e-12)
+    assert b["u_b"] == pytest.approx(mean["base_slip_power"] / mean["base_drag"], rel=1e-12)
+    # slip work − base dissipation = Q_b (eq. 40's structure), exactly in the means
+    assert b["energy_balance_residual"] == pytest.approx(0.0, abs=1e-12)
+    # the kernel field at z_b is not the sharp value: at w = 1 the CG's s(z_b) misses base force
+    # above z_b (a check that the test distinguishes the two)
+    if w == 1.0:
+        assert abs(b["s_b_cg_w1"] - b["s_b"]) > 0.05 * b["s_b"]
+
+
+def test_an_entry_without_base_powers_says_so():
+    p = pd.DataFrame({"z": [0.0, 1.0, 2.0], "nu": [0.1, 0.5, 0.1], "vx": [0.0, 1.0, 2.0]})
+    p.attrs.update(base_drag=1.0, base_drag_se=0.1, base_power=0.5, base_power_se=0.05)
+    b = base_values({"w1": p}, theta_deg=26.0)
+    assert math.isnan(b["u_b"]) and "not measured" in b["u_b_source"]
+
+
+def _committed_paper():
+    for d in sorted((ROOT / "dem_paper").glob("*/*")):
+        if (d / "profiles_w1.csv").exists():
+            yield d
+
+
+@pytest.mark.parametrize("entry", list(_committed_paper()), ids=lambda d: f"{d.parent.name}/{d.name}")
+def test_committed_basal_traction_carries_the_weight(entry):
+    """The boundary drag and load of every committed paper-level entry against the momentum
+    balance: sin θ and cos θ times the flowing mass per area (∫ ν dz of the w = 1 profile,
+    = n m / A): in a steady flow the boundary (base, and sidewalls where there are any: their
+    contacts are in the sums too) carries the whole weight.
+
+    Tolerance max(2 %, 3 s.e.): measured over the 19 committed entries at every level the
+    deviations are -2.3 … +2.4 s.e. (rms 1.0); the blocking s.e. of a series correlated over a
+    sizeable fraction of its window is 10–30 % low (README, averaging windows), and over eleven
+    paper entries a 2 s.e. bound would fail one by chance in four sweeps out of ten."""
+    import json
+
+    prov = json.loads((entry / "provenance.json").read_text())
+    theta = float(prov["effective_scenario"]["theta"])
+    profiles = dem_dataset.read_profiles(entry)
+    b = base_values(profiles, theta)
+    tol = max(0.02 * b["s_b_momentum"], 3 * b["s_b_se"])
+    assert abs(b["s_b"] - b["s_b_momentum"]) <= tol, (b["s_b"], b["s_b_momentum"], b["s_b_se"])
+    if math.isfinite(b["szz_b"]):
+        assert abs(b["szz_b"] - b["szz_b_momentum"]) <= max(0.02 * b["szz_b_momentum"], 3 * b["szz_b_se"])
+    # negative control: the w = 1 kernel shear stress at z_b misses it by far more than that
+    if not prov["effective_scenario"].get("sidewalls"):
+        assert abs(b["s_b_cg_w1"] - b["s_b_momentum"]) > 2 * tol

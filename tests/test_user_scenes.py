@@ -1,0 +1,84 @@
+"""A researcher's own scene: template, a directory of one's own, one bad file among good ones,
+nearest-name suggestions. Units d = ρ_p = g = 1."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+import tomllib
+
+import pytest
+
+from harness import scenarios as scn
+
+
+def _harness(*args, env_dir=None, check=False):
+    import os
+
+    env = dict(os.environ)
+    if env_dir is not None:
+        env[scn.USER_SCENARIOS_ENV] = str(env_dir)
+    return subprocess.run([sys.executable, "-m", "harness.cli", *args], capture_output=True, text=True, env=env,
+                          check=check, timeout=120)
+
+
+def test_the_template_is_a_valid_scene():
+    sc = scn.from_dict(tomllib.loads(scn.TEMPLATE))
+    assert sc.id == "en0.8-th25" and sc.en == 0.8 and not sc.sidewalls
+    # every documented key is accepted (the template names each table's keys)
+    data = tomllib.loads(scn.TEMPLATE.replace("# [sidewalls]", "[sidewalls]").replace("# mu_wall", "mu_wall")
+                         .replace("# mu_w_effective", "mu_w_effective")
+                         .replace("n_flowing = 3500", "n_flowing = 3000"))  # the walls' lattice holds fewer
+    assert scn.from_dict(data).sidewalls
+
+
+def test_a_user_directory_is_listed_with_its_source(tmp_path, monkeypatch):
+    (tmp_path / "en0.8-th25.toml").write_text(scn.TEMPLATE)
+    monkeypatch.setenv(scn.USER_SCENARIOS_ENV, str(tmp_path))
+    ids = {s.id: s for s in scn.load_all()}
+    assert "en0.8-th25" in ids and "en0.7-th26" in ids
+    assert ids["en0.8-th25"].source == str(tmp_path / "en0.8-th25.toml")
+    assert scn.get("en0.8-th25").en == 0.8
+    out = _harness("scenarios", "--json", env_dir=tmp_path, check=True)
+    rows = {r["id"]: r for r in json.loads(out.stdout)}
+    assert rows["en0.8-th25"]["kind"] == "beyond the paper" and rows["en0.7-th26"]["kind"] == "paper"
+    assert rows["en0.8-th25"]["source"].endswith("en0.8-th25.toml")
+
+
+def test_one_bad_file_among_good_ones_is_reported_and_skipped(tmp_path, monkeypatch):
+    (tmp_path / "en0.8-th25.toml").write_text(scn.TEMPLATE)
+    (tmp_path / "broken.toml").write_text(scn.TEMPLATE.replace('id = "en0.8-th25"', 'id = "broken"')
+                                         .replace("theta = 25.0", "theta = 95.0"))
+    monkeypatch.setenv(scn.USER_SCENARIOS_ENV, str(tmp_path))
+    errors: list[str] = []
+    ids = {s.id for s in scn.load_all(errors=errors)}
+    assert "en0.8-th25" in ids and "broken" not in ids and len(ids) == 28
+    assert len(errors) == 1 and "theta" in errors[0] and "0 < theta < 90" in errors[0]
+    with pytest.raises(ValueError):  # strict loading still raises
+        scn.load_all()
+    # named explicitly, the bad scene is an error with its own message, not "unknown"
+    with pytest.raises(ValueError, match="0 < theta < 90"):
+        scn.get("broken")
+    r = _harness("scenarios", env_dir=tmp_path)
+    assert r.returncode == 2 and "en0.8-th25" in r.stdout and "broken.toml" in r.stderr
+
+
+def test_nearest_names_are_suggested():
+    with pytest.raises(ValueError, match="did you mean 'en0.7-th2[468]'"):
+        scn.get("en0.7-th2")
+    bad = tomllib.loads(scn.TEMPLATE)
+    bad["thetta"] = bad.pop("theta")
+    with pytest.raises(ValueError, match="did you mean 'theta'"):
+        scn.from_dict(bad)
+
+
+def test_variants_are_runnable_by_id():
+    v = scn.get("en0.7-th26-base130")
+    assert v.n_base == 130 and "/variants/" in v.source
+    assert v.id not in {s.id for s in scn.load_all()}  # not a scene of the sweep's matrix
+
+
+def test_version_names_the_installed_source():
+    r = _harness("--version", check=True)
+    assert "ekt-harness" in r.stdout and str(scn.SCENARIO_DIR) in r.stdout

@@ -88,7 +88,7 @@ class TopClosure:
     @staticmethod
     def f1(model: "EKTModel", nu_t: float) -> float:
         """f1(ν_t) of the model (eq. 21), the pressure function the "f1T" kind uses."""
-        return float(c.f1(nu_t, model.en, model.nu_c))
+        return float(model.f1(nu_t))
 
 
 TOP_CLOSURES: dict[str, TopClosure] = {
@@ -218,7 +218,7 @@ def base_slip(model: "EKTModel", nu_b: float, s_b: float, T_b: float) -> float:
     """Base slip velocity u_b: Richman (eq. 39, with p_b = f1(ν_b) T_b) or the measured value."""
     if model.base == "measured":
         return float(model.u_b_measured)
-    p_b = float(c.f1(nu_b, model.en, model.nu_c)) * T_b
+    p_b = float(model.f1(nu_b)) * T_b
     return slip_ratio(model, nu_b) * math.sqrt(T_b) * s_b / p_b
 
 

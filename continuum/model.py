@@ -50,6 +50,12 @@ class EKTModel:
     - ``top_shear_scale``: multiplies the top shear stress s_t of eq. 37 only (diagnostic variant;
       applied in `continuum.boundary.top_shear` and nowhere else).
     - ``base``: "richman" (eqs. 39–40) or "measured" (u_b, Q_b imposed, paper Fig. 8).
+    - ``k_p``, ``k_s``, ``k_gamma``, ``k_q``: calibration factors on the laws of eqs. 21 (f1 and
+      f1,ν), 22 (f2), 23 (f3) and 24 (f4 and f5), all 1 as printed; a model variant whose
+      factors come from the DEM's pointwise tests (`harness.constitutive_tests`), named by
+      ``calibration`` (where they came from). The factors multiply the functions wherever a
+      route uses them (`functions`, `f1`, `f2`, `f4`), the base's p_b = f1 T_b included; the
+      algebraic route (eqs. 43–50, the printed dense limit) does not take them.
     """
 
     en: float
@@ -74,6 +80,11 @@ class EKTModel:
     base: Literal["richman", "measured"] = "richman"
     u_b_measured: float | None = None
     Q_b_measured: float | None = None
+    k_p: float = 1.0
+    k_s: float = 1.0
+    k_gamma: float = 1.0
+    k_q: float = 1.0
+    calibration: str | None = None
     extra: dict[str, Any] = field(default_factory=dict, compare=False, hash=False)
 
     def __post_init__(self) -> None:
@@ -123,6 +134,10 @@ class EKTModel:
             v = getattr(self, name)
             if v is not None and not (isinstance(v, (int, float)) and math.isfinite(v)):
                 raise ValueError(f"{name} must be a finite number (any sign); got {v!r}")
+        for name in ("k_p", "k_s", "k_gamma", "k_q"):
+            v = getattr(self, name)
+            if not (isinstance(v, (int, float)) and math.isfinite(v) and 0.1 <= v <= 10.0):
+                raise ValueError(f"{name} (calibration factor) must satisfy 0.1 <= {name} <= 10; got {v!r}")
         if self.eps >= 1.0:
             raise ValueError("the effective restitution must be < 1 (e_n = 1 with mu = 0 has no dissipation)")
 
@@ -168,7 +183,15 @@ class EKTModel:
         if self.top_shear_scale != 1.0:
             out.append(f"top_shear_scale={self.top_shear_scale}")
         out.append(f"base={self.base}")
+        if self.calibrated:
+            out.append(f"calibrated(k_p={self.k_p:.4g}, k_s={self.k_s:.4g}, k_gamma={self.k_gamma:.4g}, "
+                       f"k_q={self.k_q:.4g}" + (f"; {self.calibration}" if self.calibration else "") + ")")
         return out
+
+    @property
+    def calibrated(self) -> bool:
+        """Whether any law carries a calibration factor other than 1."""
+        return (self.k_p, self.k_s, self.k_gamma, self.k_q) != (1.0, 1.0, 1.0, 1.0)
 
     def with_(self, **changes: Any) -> "EKTModel":
         """A copy with fields changed (validated again)."""
@@ -181,8 +204,32 @@ class EKTModel:
 
     # ---------------------------------------------------------------- closures used by every route
     def functions(self, nu):
-        """f0…f5 and f1,ν at ``nu`` for this model, as a dict of arrays."""
-        return c.functions(nu, self.en, self.eps, self.nu_c, self.nu_f)
+        """f0…f5 and f1,ν at ``nu`` for this model, as a dict of arrays (with the calibration
+        factors where the model has them)."""
+        f = c.functions(nu, self.en, self.eps, self.nu_c, self.nu_f)
+        if not self.calibrated:
+            return f
+        f = dict(f)
+        for key, k in (("f1", self.k_p), ("f1_nu", self.k_p), ("f2", self.k_s), ("f3", self.k_gamma),
+                       ("f4", self.k_q), ("f5", self.k_q)):
+            f[key] = f[key] * k
+        return f
+
+    def f1(self, nu):
+        """The pressure function of this model, k_p f1(ν) (eq. 21)."""
+        return self.k_p * c.f1(nu, self.en, self.nu_c) if self.calibrated else c.f1(nu, self.en, self.nu_c)
+
+    def f1_nu(self, nu):
+        """d(k_p f1)/dν."""
+        return self.k_p * c.f1_nu(nu, self.en, self.nu_c) if self.calibrated else c.f1_nu(nu, self.en, self.nu_c)
+
+    def f2(self, nu):
+        """The viscosity function of this model, k_s f2(ν) (eq. 22)."""
+        return self.k_s * c.f2(nu, self.en, self.nu_c) if self.calibrated else c.f2(nu, self.en, self.nu_c)
+
+    def f4(self, nu):
+        """The conductivity function of this model, k_q f4(ν) (eq. 24)."""
+        return self.k_q * c.f4(nu, self.en, self.nu_c) if self.calibrated else c.f4(nu, self.en, self.nu_c)
 
     def correlation_length(self, nu, du_dz, T, f0=None):
         """L (in d): f0 u′/T^½ (eq. 28) with EKT, 1 in classic KT; floored by ``L_floor`` if set.

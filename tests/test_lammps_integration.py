@@ -389,6 +389,8 @@ def test_a_finish_request_waits_for_the_steady_test_then_ends_the_averaging(tmp_
     prov = json.loads((Path(r.result_dir) / "provenance.json").read_text())
     assert prov["finish_request"]["reason"] == "session ends" and prov["status"] == "ok"
     assert request_finish(r.result_dir).endswith("already finished; nothing to end")
+    assert r.converged is False  # tolerance 1e-6: never reached; the JSON says so beside "ok"
+    assert r.to_dict()["converged"] is False
 
 
 @lammps
@@ -415,6 +417,8 @@ def test_an_averaging_window_that_drifts_restarts_once_then_is_reported(tmp_path
     assert restart["t"] - restart["t_avg0_was"] == pytest.approx(4.0, abs=0.01)
     assert prov["avg_window"]["verdict"] == "drifting"  # the second window drifts too: reported, not restarted
     assert "averaging window drifting" in r.message and "averaging restarted at t =" in r.message
+    # at its cap: "ok" with converged saying whether the tolerance was met, and the text agreeing
+    assert r.converged in (True, False) and ("capped, not converged" in r.message) == (r.converged is False)
     # what is averaged is the second window only: its 4 (d/g)^1/2, its snapshots (every 0.5) on disk
     assert r.t_averaged == pytest.approx(4.0, abs=0.01) and r.n_snapshots == 8
     assert len(list((Path(r.result_dir) / "snapshots").glob("snap_*.npz"))) == 8

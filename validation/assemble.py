@@ -243,6 +243,7 @@ def build(results: dict[str, Any], out_dir: Path) -> Path:
     sections.append(extra.dem_boundaries(results, out_dir))
     sections.append(extra.base_handoff(results, out_dir))
     sections.append(extra.constitutive_laws(results, out_dir, fig_dir))
+    sections.append(extra.calibrated_laws(results, out_dir))
     sections.append(extra.energy_budget(results, out_dir))
     sections.append(extra.top_layer(results, out_dir))
 

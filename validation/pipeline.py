@@ -174,6 +174,20 @@ def _sweep(ids: list[str] | None, cfg: ValidateConfig, cache_only: bool,
                 " (from cache)" if cache_only or not ids else " (not in this sweep: cached results only, if any)")))
         results["scenarios"][sc.id] = _scenario(cache, sc, cfg, runs, compute)
 
+    # EKT with the laws the DEM's pointwise tests calibrate (a named variant, after every scene's
+    # DEM analyses: the factors are fitted over the paper scenes' cores)
+    from . import stage_calibrated as cal
+
+    results["law_factors"] = guard("law_factors", "all", lambda: cal.law_factors(results), cfg.log)
+    by_id = {sc.id: sc for sc in everything}
+    for sid, e in results["scenarios"].items():
+        sc = by_id.get(sid)
+        if sc is None or sc.sidewalls or (e.get("dem") or {}).get("status") != "ok" or "model" not in e:
+            continue
+        compute = (not cache_only) and sid in sel_ids
+        e["calibrated"] = guard("calibrated", sid, lambda: cal.calibrated_routes(
+            cache, sid, sc, e, results["law_factors"], cfg, compute), cfg.log)
+
     results["variant_scenes"] = guard("variant_scenes", "all", lambda: {"scenes": _variant_scenes(
         cache, results["scenarios"], cfg, cache_only or bool(ids))}, cfg.log).get("scenes", {})
 

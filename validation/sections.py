@@ -355,6 +355,58 @@ def constitutive_laws(results: dict[str, Any], out_dir: Path, fig_dir: Path) -> 
     return title, text
 
 
+def calibrated_laws(results: dict[str, Any], out_dir: Path) -> tuple[str, str]:
+    """EKT with the DEM-calibrated laws (`validation.stage_calibrated`): the factors, each steady
+    paper scene's calibrated solves against its printed-law counterparts, and the split of the
+    B2 misfit law by law."""
+    from .stage_calibrated import swap_table
+
+    title = "EKT with DEM-calibrated laws (a named variant)"
+    lf = results.get("law_factors") or {}
+    report.atomic_write_text(out_dir / "law_factors.json", json.dumps(report.json_clean(lf), indent=2) + "\n")
+    frows = [{"e_n": en, **{k: v for k, v in r.items() if not isinstance(v, list)}, "notes": "; ".join(r.get("notes", []))}
+             for en, r in (lf.get("by_en") or {}).items()]
+    if not frows:
+        return title, _missing("calibration factors (no steady paper scene with pointwise constitutive tests)")
+    rows, swaps = [], []
+    for sid, e in results.get("scenarios", {}).items():
+        cal = e.get("calibrated") or {}
+        if not cal.get("routes"):
+            continue
+        printed_errs = {**(e.get("errors") or {}), **(e.get("dem_bc_errors") or {})}
+        printed_routes = {**(e.get("routes") or {}), **(e.get("dem_bc_routes") or {})}
+        for name, r in cal["routes"].items():
+            route, variant = name.split(" (calibrated, ")
+            variant = variant.rstrip(")")
+            twin = route if variant == "Richman base, printed top" else f"{route} ({variant})"
+            row = {"scenario": sid, "route": route, "variant": variant, "status": r.get("status"),
+                   "printed_status": (printed_routes.get(twin) or {}).get("status")}
+            for f in ("nu", "T", "u"):
+                ce = ((cal.get("errors") or {}).get(name, {}).get("core", {}).get(f) or {}).get("rel_rms")
+                pe = (printed_errs.get(twin, {}).get("core", {}).get(f) or {}).get("rel_rms")
+                if r.get("status") == "ok":
+                    row[f"core_rel_rms_{f}"] = ce
+                if row["printed_status"] == "ok":
+                    row[f"printed_core_rel_rms_{f}"] = pe
+            rows.append(row)
+        swaps += swap_table(sid, e, cal)
+    report.write_table(out_dir, "calibrated_factors", frows)
+    report.write_table(out_dir, "calibrated_routes", rows)
+    report.write_table(out_dir, "calibrated_swaps", swaps)
+    text = ("<p>The laws of eqs. 21–24 multiplied by the factors the DEM's cores give (section 'Constitutive laws "
+            "against DEM'; <code>law_factors.json</code>), one set per e_n: <code>k_p</code> on f1, <code>k_s</code> "
+            "on f2, <code>k_gamma</code> on f3, <code>k_q</code> on f4 and f5 (<code>harness solve --k-p … --k-s … "
+            "--k-gamma … --k-q …</code>). Never the default: the printed laws stay the model the claims are judged "
+            "on. Core relative rms of ν, T, u against the DEM, calibrated beside printed (empty where that route "
+            "has no steady state).</p>" + report.table_html(frows, _cols(frows, ("e_n", "k_p", "k_s", "k_gamma", "k_q"))))
+    text += report.table_html(rows, _cols(rows, ("scenario", "route", "variant", "status", "printed_status")))
+    if swaps:
+        text += ("<h3>Which law accounts for the core misfit (claim B2's variant, DEM top and base)</h3><p>One law "
+                 "calibrated at a time, then all: the core relative rms after each step.</p>"
+                 + report.table_html(swaps, _cols(swaps, ("scenario", "step", "status"))))
+    return title, text
+
+
 def energy_budget(results: dict[str, Any], out_dir: Path) -> tuple[str, str]:
     title = "DEM energy budget closure"
     rows, missing = [], []

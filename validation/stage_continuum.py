@@ -212,6 +212,22 @@ def supports_measured_top() -> bool:
 MEASURED_BC_ROUTES = ("bvp", "fipy")
 
 
+def dem_bc_changes(top: dict[str, Any] | None, base: dict[str, Any] | None) -> dict[str, dict[str, Any]]:
+    """The model changes of the DEM-boundary variants, by name: "full_pressure top" (where the
+    FiPy route supports it), "DEM base" (u_b, Q_b imposed), "DEM top" (the measured closure) and
+    "DEM top+base"."""
+    variants: dict[str, dict[str, Any]] = {}
+    if supports_measured_top():  # the closure that relaxes to states of the paper's shape
+        variants["full_pressure top"] = dict(top="full_pressure")
+    if base:
+        variants["DEM base"] = dict(base="measured", u_b_measured=float(base["u_b"]), Q_b_measured=float(base["Q_b"]))
+    if top and supports_measured_top():
+        variants["DEM top"] = dict(top="measured", top_measured=dict(top))
+        if base:
+            variants["DEM top+base"] = {**variants["DEM top"], **variants["DEM base"]}
+    return variants
+
+
 def with_dem_boundaries(cache: Cache, sid: str, model: EKTModel, top: dict[str, Any] | None,
                         base: dict[str, float] | None, cfg: ValidateConfig,
                         cache_only: bool = False) -> dict[str, dict[str, Any]]:
@@ -222,15 +238,7 @@ def with_dem_boundaries(cache: Cache, sid: str, model: EKTModel, top: dict[str, 
     ``base``: u_b, Q_b at z = 1.5 d from the DEM profile. Returns {variant/route: result}.
     """
     out: dict[str, dict[str, Any]] = {}
-    variants = {}
-    if supports_measured_top():  # the closure that relaxes to states of the paper's shape (issue 11)
-        variants["full_pressure top"] = dict(top="full_pressure")
-    if base:
-        variants["DEM base"] = dict(base="measured", u_b_measured=float(base["u_b"]), Q_b_measured=float(base["Q_b"]))
-    if top and supports_measured_top():
-        variants["DEM top"] = dict(top="measured", top_measured=dict(top))
-        if base:
-            variants["DEM top+base"] = {**variants["DEM top"], **variants["DEM base"]}
+    variants = dem_bc_changes(top, base)
     for name, change in variants.items():
         routes = [r for r in MEASURED_BC_ROUTES if r in cfg.routes]
         try:

@@ -84,7 +84,7 @@ def top_state(model: EKTModel, T_t: float, guess: float | None = None) -> TopSta
     cap = min(NU_TOP_CAP, 0.9 * model.nu_c)  # a dense cap, but below the model's singular nu_c
     met = nu_t < cap
     nu_t = min(nu_t, cap)
-    return TopState(float(c.f1(nu_t, model.en, model.nu_c)) * T_t, nu_t, c_t, s_t, Q_t, met)
+    return TopState(float(model.f1(nu_t)) * T_t, nu_t, c_t, s_t, Q_t, met)
 
 
 def top_shear(model: EKTModel) -> float:
@@ -105,7 +105,7 @@ def base_state(model: EKTModel, dm: float, p_b: float, T_b: float, u0: float, Du
     if nu_b is None:  # ν_b of f1(ν_b) T_b = p_b, unless the caller has it
         nu_b = float(invert_pressure(model, p_b, T_b, guess)[0])
     if Du_b is None:
-        Du_b = float(c.f2(nu_b, model.en, model.nu_c)) * nu_b * math.sqrt(T_b)
+        Du_b = float(model.f2(nu_b)) * nu_b * math.sqrt(T_b)
     if model.base == "measured":
         K_eff = 2.0 * Du_b / dm
         u_b = u_ref = boundary.base_slip(model, nu_b, 1.0, T_b)

@@ -45,12 +45,12 @@ def invert_pressure(model: EKTModel, p, T, guess=None, max_iter: int = 200) -> n
     if guess is not None:  # warm start (e.g. the previous sweep); any value in (0, ν_c) is safe
         nu = np.clip(np.broadcast_to(np.asarray(guess, dtype=float), nu.shape), 1e-6 * nu_c, nu_c * (1 - 1e-15))
     for _ in range(max_iter):
-        f1 = c.f1(nu, en, nu_c)
+        f1 = model.f1(nu)
         g = np.log(f1) - ln_target
         above = g > 0
         hi = np.where(above, nu, hi)
         lo = np.where(above, lo, nu)
-        step = g * f1 / c.f1_nu(nu, en, nu_c)
+        step = g * f1 / model.f1_nu(nu)
         new = nu - step
         bad = ~((new > lo) & (new < hi))
         new = np.where(bad, 0.5 * (lo + hi), new)

@@ -36,6 +36,10 @@ def add_model_args(p: argparse.ArgumentParser, theta: bool = True) -> None:
     g.add_argument("--top-shear-scale", type=float, default=1.0,
                    help="variant: factor on the top shear stress s_t only (eq. 37; 1 = as printed)")
     g.add_argument("--base", choices=("richman", "measured"), default="richman", help="base condition")
+    for flag, law in (("--k-p", "eq. 21, f1"), ("--k-s", "eq. 22, f2"), ("--k-gamma", "eq. 23, f3"), ("--k-q", "eq. 24, f4 and f5")):
+        g.add_argument(flag, type=float, default=1.0,
+                       help=f"variant: calibration factor on {law} (default 1 as printed; the DEM's values are in the "
+                       "report's law_factors.json); not taken by the algebraic route")
     g.add_argument("--edge-gap", type=float, default=None, metavar="L",
                    help="mean edge gap l of the glued base (d) for Richman's sin psi = (1 + l)/2 (default 0.4: "
                    "the paper's printed psi = 0.78)")
@@ -96,6 +100,8 @@ def model_from_args(args: argparse.Namespace, theta_deg: float | None = None) ->
         top_shear_scale=args.top_shear_scale,
         base=args.base,
         edge_gap=edge_gap_from_args(args),
+        k_p=args.k_p, k_s=args.k_s, k_gamma=args.k_gamma, k_q=args.k_q,
+        calibration=("command line" if (args.k_p, args.k_s, args.k_gamma, args.k_q) != (1.0, 1.0, 1.0, 1.0) else None),
         u_b_measured=args.u_b,
         Q_b_measured=args.Q_b,
     )

@@ -76,6 +76,10 @@ class RunResult:
     #: the last layering check (`harness.dem.order.Layering.to_dict`, plus ``t``) and, when the
     #: run is ordered, ``t_ordered``: from when its checks stayed above the threshold
     layering: dict = field(default_factory=dict)
+    #: whether the averaging reached the level's tolerance on the core's relative s.e.; False
+    #: for a run that stopped at its time cap short of it (status "ok" all the same: a steady
+    #: flow, averaged as long as the level allows), None where the run did not average
+    converged: bool | None = None
 
     def __post_init__(self) -> None:
         if self.status not in STATUSES:
@@ -598,9 +602,9 @@ class _Run:
                               "(d/g)^1/2 of snapshots anyway")
                 elif (conv or ta >= fid.avg_t_max - self.t_eps) and not self.restart_average_if_drifting(st):
                     why = (f"core profiles converged (max relative SE {stats['max_core_relse']:.3g} <= {fid.avg_tol:g})"
-                           if conv else f"averaging stopped at the time cap {fid.avg_t_max:g} with max relative SE "
-                           f"{stats.get('max_core_relse', math.inf):.3g} > {fid.avg_tol:g}")
-                    st.update(phase="done", final_status="ok",
+                           if conv else f"capped, not converged: averaging stopped at the time cap {fid.avg_t_max:g} "
+                           f"with max relative SE {stats.get('max_core_relse', math.inf):.3g} > {fid.avg_tol:g}")
+                    st.update(phase="done", final_status="ok", converged=bool(conv),
                               final_message=f"steady after {st['t_steady']:.3g} (d/g)^1/2 ({st['verdict']['reason']}); "
                               f"{why}; {self.window_summary(st)}")
 
@@ -659,6 +663,7 @@ class _Run:
         self.check_window(st)
         why = f" (reason given: {req['reason']})" if req.get("reason") else ""
         st.update(phase="done", final_status="ok", finish_request=req,
+                  converged=bool(stats.get("max_core_relse", math.inf) <= fid.avg_tol),
                   final_message=f"steady after {st['t_steady']:.3g} (d/g)^1/2 ({st['verdict']['reason']}); "
                   f"averaging ended on request after {ta:.4g} of its cap {fid.avg_t_max:g} (d/g)^1/2, with max "
                   f"relative SE {stats.get('max_core_relse', math.inf):.3g} (tolerance {fid.avg_tol:g}){why}; "
@@ -738,7 +743,7 @@ class _Run:
                         wall_s=float(st["wall_s"]), steps_per_s=st["steps"] / st["wall_s"] if st["wall_s"] else 0.0,
                         t_steady=st.get("t_steady"), t_averaged=t_avg, message=message, scenario=self.sc.id,
                         fidelity=self.fid.name, failure=failure, n_snapshots=n_snap, core=st.get("core", {}),
-                        layering=self.last_layering(st))
+                        layering=self.last_layering(st), converged=st.get("converged"))
         prov = {
             "scenario": self.sc.id,
             "scenario_file": self.sc.source,

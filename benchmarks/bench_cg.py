@@ -1,6 +1,6 @@
 """Benchmark of the coarse-graining (harness.coarse_grain) on synthetic chute-like snapshots.
 
-Reference case (issue 4): one snapshot of 3500 flowing + 180 fixed particles on a 20 x 10 d base
+Reference case: one snapshot of 3500 flowing + 180 fixed particles on a 20 x 10 d base
 with its contacts, onto 400 z-points, all fields; target < 50 ms on this machine. Also measured:
 the scaling with the number of particles (contacts grow with it) and of z-points, w = 0.1, the
 eq. 17 correction, the (y, z) sidewall mode at the paper's sidewall size, and one snapshot of a

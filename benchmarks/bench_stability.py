@@ -1,4 +1,4 @@
-"""Numerical stability of the continuum routes at scale (issue 14.3): hard cases, counted.
+"""Numerical stability of the continuum routes at scale: hard cases, counted.
 
 Units d = ρ_p = g = 1 throughout (the model fields of `continuum.model.EKTModel`).
 
@@ -517,7 +517,7 @@ def _reproducers(rs: list[dict[str, Any]], per_kind: int = 5) -> dict[str, list[
 
 def write_outputs(rows: list[dict[str, Any]], out_dir: Path, meta: dict[str, Any], figure: bool = True) -> dict[str, Any]:
     summ = summarise(rows)
-    doc = {"benchmark": "continuum stability (issue 14.3)", "units": "d = rho_p = g = 1; times in wall-clock s",
+    doc = {"benchmark": "continuum stability", "units": "d = rho_p = g = 1; times in wall-clock s",
            **meta, "routes": summ}
     _atomic(out_dir / "stability.json", json.dumps(doc, indent=1, default=str) + "\n")
     lines = ["route,status,reason,count"]

@@ -161,9 +161,6 @@ def solve(
         raise ValueError(f"inversion must be 'dense' or 'full'; got {inversion!r}")
     if not (3 <= n_points <= 10**6):
         raise ValueError(f"n_points must satisfy 3 <= n_points <= 1e6; got {n_points!r}")
-    if model.calibrated:
-        raise ValueError("the algebraic route (eqs. 43-50) is the printed laws' dense limit and takes no calibration "
-                         "factors (k_p, k_s, k_gamma, k_q must be 1); use the bvp or fipy route")
     nu = nu_eq45(model) if inversion == "dense" else nu_full(model)
     extra = {"inversion": inversion, "nu_eq45": nu_eq45(model), "nu_full": nu_full(model)}
     if nu is None:

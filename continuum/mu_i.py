@@ -1,4 +1,4 @@
-"""Local μ(I) rheology for steady chute flow: the baseline route ``mu_i`` (issue 16).
+"""Local μ(I) rheology for steady chute flow: the baseline route ``mu_i``.
 
 Units d = ρ_p = g = 1 (stresses in ρ_p g d, velocities in (g d)^½). The rheology (GDR MiDi 2004;
 Jop, Forterre & Pouliquen 2006) is stated here once, and `continuum.ngf` uses these functions:

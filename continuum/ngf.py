@@ -1,4 +1,4 @@
-"""Steady nonlocal granular fluidity (NGF) for chute flow: the baseline route ``ngf`` (issue 16).
+"""Steady nonlocal granular fluidity (NGF) for chute flow: the baseline route ``ngf``.
 
 Units d = ρ_p = g = 1. Granular fluidity g = γ̇/μ (Kamrin & Koval 2012). Its local value makes
 the flow obey the μ(I) law of `continuum.mu_i`: g_loc = (p/ρ_p d²)^½ I(μ)/μ, I(μ) the inverse of

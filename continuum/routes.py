@@ -37,6 +37,12 @@ def available() -> list[str]:
     return out
 
 
+#: Routes that are closed forms of the printed laws (no calibrated variant): as a route they
+#: refuse calibration factors; as a start of another route (the BVP's and FiPy's algebraic
+#: starts) they serve with the printed laws, a start being a guess.
+PRINTED_ONLY_ROUTES = ("algebraic",)
+
+
 def solve(route: str, model: EKTModel, **options: Any) -> SolveResult:
     """Solve ``model`` by ``route``; bad options give an "invalid_input" result, never a raise."""
     if route not in ROUTES:
@@ -46,6 +52,10 @@ def solve(route: str, model: EKTModel, **options: Any) -> SolveResult:
         mod = importlib.import_module(ROUTES[route])
     except ImportError as exc:
         return SolveResult("invalid_input", f"route {route!r} is not available: {exc}", route, model.to_dict())
+    if route in PRINTED_ONLY_ROUTES and model.calibrated:
+        return SolveResult("invalid_input", f"the {route} route is the printed laws' closed form and takes no "
+                           "calibration factors (k_p, k_s, k_gamma, k_q must be 1); use the bvp or fipy route",
+                           route, model.to_dict())
     try:
         return mod.solve(model, **options)
     except ValueError as exc:

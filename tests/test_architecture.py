@@ -1,4 +1,4 @@
-"""The dependency direction of the code base (issue 15): one way, no cycles.
+"""The dependency direction of the code base: one way, no cycles.
 
 The rule, lowest layer first; a module may import its own layer and the layers above it in
 this list, never one below it:

@@ -1,4 +1,4 @@
-"""Bad input, counted (issue 14.4): every scenario field x invalid value, corrupt snapshots,
+"""Bad input, counted: every scenario field x invalid value, corrupt snapshots,
 missing engines, a full disk, a closed output pipe, and (``-m slow``, real YADE) an engine
 killed mid-segment and a truncated checkpoint.
 
@@ -565,7 +565,7 @@ def test_engine_killed_mid_segment_then_truncated_checkpoint_resumes(tmp_path):
     out, err = proc.communicate(timeout=600)
     assert killed is not None, f"no engine child to kill; rc {proc.returncode}: {err[-500:]}"
     state = json.loads((run_dir / "state.json").read_text())
-    # issue 14.5: only a segment that dies before its first step is retried; this one had made steps
+    # only a segment that dies before its first step is retried; this one had made steps
     assert proc.returncode != 0, f"the killed segment was not reported as failed; retries: {state.get('retries')}"
     status = json.loads((run_dir / "status.json").read_text())
     assert status["status"] == "failed" and "\n" not in status["message"]

@@ -122,7 +122,7 @@ def test_solve_help_lists_the_new_options():
 
 
 def test_summary_wall_s_is_seconds_and_s_b_the_basal_shear_stress():
-    # issue 15: wall_s meant the basal shear stress in SolveResult.summary; it is wall-clock seconds
+    # wall_s meant the basal shear stress in SolveResult.summary; it is wall-clock seconds
     import numpy as np
 
     from continuum.result import SolveResult

@@ -536,7 +536,7 @@ def test_bad_input_errors():
         acc.add(make([[0, 0, 1.0]], box=(5.0, 10.0, 40.0)))
 
 
-# ----------------------------------------------------------------------------- default grid (issue 14.6)
+# ----------------------------------------------------------------------------- default grid
 
 def test_default_grid_conserves_mass_of_a_homogeneous_slab():
     """1000 spheres uniform in z in [2, 18], periodic 10 x 10, w = 1: int rho dz = N m / A exactly

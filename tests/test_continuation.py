@@ -173,7 +173,7 @@ def _imports(path):
 
 
 def test_continuation_is_route_generic_and_bvp_does_not_import_it():
-    # issue 15: no bvp <-> continuation cycle; continuation depends on continuum.routes only
+    # no bvp <-> continuation cycle; continuation depends on continuum.routes only
     root = Path(continuation.__file__).parent
     cont = _imports(root / "continuation.py")
     assert not any("bvp" in i for i in cont), cont

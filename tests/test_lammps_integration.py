@@ -174,7 +174,7 @@ def test_yade_and_lammps_agree_in_core_nu(tmp_path):
     assert abs(nl - ny) <= 3 * sig + 0.01, (nl, ny, sig)
 
 
-# ---------------------------------------------------------------- engine failures say why (issue 14.5)
+# ---------------------------------------------------------------- engine failures say why
 from harness.dem import fidelity as _fid  # noqa: E402
 
 #: A few (d/g)^1/2 per phase: every phase and checkpoint in seconds.

@@ -142,7 +142,7 @@ def test_verdict_within_a_work_budget():
 
 
 def test_same_verdict_on_a_slow_machine(monkeypatch):
-    # Issue 14.1: the same input gives the same verdict and the same steps whatever the speed of
+    # The same input gives the same verdict and the same steps whatever the speed of
     # the machine. A clock running 50x fast (every second of work looks like 50) must change
     # nothing: no decision may read the clock below the hang guard.
     from continuum.relaxation import stepping

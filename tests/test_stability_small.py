@@ -1,4 +1,4 @@
-"""Hard cases, small (issue 14.3): the stability benchmark's case generator, at the suite's size.
+"""Hard cases, small: the stability benchmark's case generator, at the suite's size.
 
 For every available continuum route, ``N_CASES`` (30; 10 for bvp and fipy) reproducible parameter sets (fixed seed;
 e_n, θ, μ, hold-up, sidewalls, closures and variants, ν → ν_c, angles without steady state,

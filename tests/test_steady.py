@@ -99,7 +99,7 @@ def _pass_rate(T, window, tol, mean, sd, tau_t, drift_per_window=0.0, seeds=100,
 
 
 def test_stationary_series_at_its_noise_floor_passes():
-    # The paper-level case of issue 12.7: KE ~ 45.8k, 1 % tolerance, noise that puts the drift's
+    # The paper-level case: KE ~ 45.8k, 1 % tolerance, noise that puts the drift's
     # half-width near the tolerance (1 % fluctuation, tau = 4 (d/g)^1/2, 100 (d/g)^1/2 window).
     rate, vs = _pass_rate(400.0, 100.0, 0.01, 45800.0, 458.0, 4.0)
     # K_FLOOR = 3 puts the limit ~2 half-widths beyond the noise: >= 95 % of seeds pass (measured 97-98 %)

@@ -161,7 +161,7 @@ def test_a_crystallized_dem_run_is_evidence_against_a_steady_flow_there():
     assert row["verdict"] == "not reproduced" and "en0.7-th24-base130: ok" in row["evidence"]
 
 
-# ---------------------------------------------------------------- code hash of a stage (issue 15)
+# ---------------------------------------------------------------- code hash of a stage
 def _pkg(root, files):
     for rel, text in files.items():
         p = root / rel

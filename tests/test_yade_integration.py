@@ -327,7 +327,7 @@ def test_new_angle_and_stiffer_level_start_from_an_end_state(tmp_path):
     assert bad.status == "invalid_input" and "incompatible" in bad.message
 
 
-# ---------------------------------------------------------------- engine failures say why (issue 14.5)
+# ---------------------------------------------------------------- engine failures say why
 def _yade_wrapper(tmp_path, body: str) -> str:
     """A ``yade`` stand-in: ``body`` runs for segment calls; ``--version`` goes to the real yade."""
     real = YadeEngine().require()

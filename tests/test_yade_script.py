@@ -157,7 +157,7 @@ def test_cli_says_what_to_do_without_yade(tmp_path):
 
 
 def test_a_scene_holds_exactly_its_wall_block():
-    """Generated scripts hold exactly their scene (issue 15): without sidewalls no wall code at
+    """Generated scripts hold exactly their scene: without sidewalls no wall code at
     all; with them, the lines that differ are the wall blocks and the geometry parameters."""
     import yade_scripts.generate as gen
 
@@ -181,7 +181,7 @@ def test_a_scene_holds_exactly_its_wall_block():
     assert "PERIODIC" not in on and "periodic=np.array([True, False, False])" in on
 
 
-# ---------------------------------------------------------------- predicted cost (issue 12.5 / 14.5)
+# ---------------------------------------------------------------- predicted cost
 def test_predict_cost_from_committed_rates(tmp_path):
     """steps = simulated time / dt; seconds = steps x spheres / the median committed rate of the
     engine (here one fake committed run: 1e6 particle-steps/s); caps give the upper bound."""

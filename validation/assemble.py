@@ -26,14 +26,54 @@ def _status_rows(results: dict[str, Any]) -> list[dict[str, Any]]:
     for sid, e in results["scenarios"].items():
         d = e.get("dem") or {}
         row = {"scenario": sid, "effects": ", ".join(e["scenario"].get("effects", [])),
-               "DEM": d.get("status"), "DEM source": d.get("source"), "DEM wall s": d.get("wall_s"), "DEM u_b": d.get("u_b"), "DEM Q_b": d.get("Q_b"),
-               "DEM nu core": d.get("nu_core")}
+               "DEM": d.get("status"), "DEM source": d.get("source"), "DEM wall s": d.get("wall_s"),
+               "DEM u_b (CG w=1 d at z_b)": d.get("u_b"), "DEM Q_b (CG w=1 d at z_b)": d.get("Q_b"),
+               "DEM u_b (sharp)": d.get("u_b_sharp"), "DEM Q_b (sharp)": d.get("Q_b_sharp"),
+               "DEM nu core (CG w=1 d)": d.get("nu_core")}
         for r, v in e.get("routes", {}).items():
             row[r] = v.get("status")
-            row[f"{r} h"] = v.get("h")
-            row[f"{r} u_b"] = v.get("u_b")
+            ok = v.get("status") == "ok"  # a route without a steady state has no profile numbers
+            row[f"{r} h"] = v.get("h") if ok else None
+            row[f"{r} u_b"] = v.get("u_b") if ok else None
         rows.append(row)
     return rows
+
+
+def _at_a_glance(ctab: list[dict[str, Any]], claims_anchor: str) -> str:
+    """The report's first screen: one line per claim, its verdict and why, linked to the table."""
+    items = []
+    for r in ctab:
+        why = r.get("why", "")
+        why = why if len(why) <= 160 else why[:157] + "…"
+        items.append(f"<li><b>{html.escape(r['id'])}</b> <span class='v-{html.escape(r['verdict'].replace(' ', '-'))}'>"
+                     f"{html.escape(r['verdict'])}</span> — {html.escape(r['claim'][:140])} <small>({html.escape(why)})"
+                     f"</small></li>")
+    return (f"<p>Each of the paper's claims, judged on its nine scenes at paper level (details and the evidence: "
+            f"<a href='#{claims_anchor}'>the claims table</a>).</p><ul class='glance'>" + "".join(items) + "</ul>")
+
+
+def _this_run(results: dict[str, Any], fig_dir: Path, out_dir: Path) -> str | None:
+    """When the sweep named scenes: each one's key numbers (DEM against every route) first."""
+    ids = results.get("selected") or []
+    if not ids:
+        return None
+    parts = []
+    for sid in ids:
+        e = results["scenarios"].get(sid) or (results.get("variant_scenes") or {}).get(sid)
+        if e is None:
+            continue
+        d = e.get("dem") or {}
+        rows = [{"route": "DEM", "status": d.get("status"), "h": d.get("h"), "nu core": d.get("nu_core"),
+                 "u core": d.get("u_core"), "T core": d.get("T_core"), "u_b (sharp)": d.get("u_b_sharp"),
+                 "u_b (CG w=1 d)": d.get("u_b")}]
+        for name, v in {**(e.get("routes") or {}), **(e.get("dem_bc_routes") or {})}.items():
+            ok = v.get("status") == "ok"
+            rows.append({"route": name, "status": v.get("status"), **({"h": v.get("h"), "u_b": v.get("u_b")} if ok else {})})
+        png = fig_dir / f"profiles_{sid}.png"
+        fig = report.figure_html(png, f"{sid}: ν, T, u against z.", out_dir) if png.exists() else ""
+        parts.append(f"<h3>{html.escape(sid)}</h3>" + report.table_html(rows, list(dict.fromkeys(
+            k for r in rows for k in r))) + fig)
+    return "".join(parts) if parts else None
 
 
 def _error_rows(results: dict[str, Any], scenes: dict[str, dict[str, Any]] | None = None) -> list[dict[str, Any]]:
@@ -215,19 +255,29 @@ def build(results: dict[str, Any], out_dir: Path) -> Path:
     fig_dir.mkdir(parents=True, exist_ok=True)
     sections: list[tuple[str, str]] = []
 
-    # Claims first: it is what a referee reads.
+    # Claims first: it is what a referee reads; one line each on the first screen.
     ctab = claims.claims_table(results)
     report.write_table(out_dir, "claims", ctab)
+    sections.append(("At a glance", _at_a_glance(ctab, "s1")))
     sections.append(("The paper's claims", report.table_html(ctab, ["id", "claim", "verdict", "evidence", "why", "beyond"], "verdict")))
 
     st = _status_rows(results)
     report.write_table(out_dir, "status", st)
     cols = list(st[0].keys()) if st else []
-    sections.append(("Scenarios and route status", report.table_html(st, cols)))
+    quiet = {"not_run", None}
+    shown = [r for r in st if not ({r.get("DEM")} | {r.get(k) for k in results.get("routes", [])}) <= quiet]
+    hidden = [r for r in st if r not in shown]
+    sections.append(("Scenarios and route status", report.table_html(shown, cols) + (
+        f"<details><summary>{len(hidden)} scenes with nothing computed in this sweep</summary>"
+        + report.table_html(hidden, ["scenario", "effects"]) + "</details>" if hidden else "")))
 
     # Profiles per scenario (paper Figs. 6, 7, 10).
     body = [_profile_figure(sid, e, results, fig_dir, out_dir) for sid, e in results["scenarios"].items()]
     sections.append(("Profiles (paper Figs. 6, 7, 10)", "".join(body)))
+    this = _this_run(results, fig_dir, out_dir)
+    if this:  # the scenes this sweep was asked for, first
+        sections.insert(0, ("This run", this))
+        sections[1] = ("At a glance", _at_a_glance(ctab, "s2"))
 
     errs = _error_rows(results)
     report.write_table(out_dir, "errors", errs)

@@ -3,7 +3,7 @@
 Two maps, both resumable (rows written atomically after every case; a rerun skips cases already
 recorded unless ``--force``). Units d = ρ_p = g = 1.
 
-1. Per top closure (issue 11, default): for every closure of `continuum.boundary.TOP_CLOSURES`
+1. Per top closure (default): for every closure of `continuum.boundary.TOP_CLOSURES`
    except ``measured`` (which needs DEM values), e_n ∈ {0.5, 0.6, 0.7} × θ = 18°, 19°, …, 34°,
    no sidewalls, solved by `continuum.bvp.solve` with every documented start — the nearest ok
    neighbour on the (e_n, θ) grid first — so a "no_steady_state" names every start it tried
@@ -123,7 +123,7 @@ def theta_max_stage(variants: list[str], time_limit: float, only_en=None, only_s
         write(rows, extra)
 
 
-# ---------------------------------------------------------------- per-closure maps (issue 11)
+# ---------------------------------------------------------------- per-closure maps
 THETA_CLOSURE = tuple(range(18, 35))
 #: Closures mapped: all but "measured" (it needs a DEM run's top values).
 MAP_CLOSURES = tuple(k for k in boundary.TOP_CLOSURES if k != "measured")

@@ -162,7 +162,8 @@ def _sweep(ids: list[str] | None, cfg: ValidateConfig, cache_only: bool,
     everything += [s for s in selected if s.id not in {e.id for e in everything}]
     sel_ids = {s.id for s in selected}
     cache = Cache(cfg.cache_root)
-    results: dict[str, Any] = {"fidelity": cfg.fidelity, "engine": cfg.engine, "scenarios": {}, "routes": list(cfg.routes)}
+    results: dict[str, Any] = {"fidelity": cfg.fidelity, "engine": cfg.engine, "scenarios": {}, "routes": list(cfg.routes),
+                               "selected": list(ids or [])}
 
     if runs is None:
         runs = {e: ({} if (cache_only or not cfg.dem) else run_dem_all(selected, cfg.for_engine(e), cache))

@@ -23,6 +23,9 @@ td,th{border:1px solid #bbb;padding:3px 7px;vertical-align:top} th{background:#e
 .ok,.reproduced{background:#e3f4e3}.no_steady_state,.not_steady{background:#fff4d6}
 .diverged,.failed,.invalid_input,.not-reproduced{background:#fbe1e1}.not-tested,.missing{background:#eee}
 figure{margin:1em 0} figcaption{font-size:13px;color:#444} code{font-size:12px}
+.tablebox{overflow-x:auto;max-width:100%} ul.glance li{margin:0.2em 0}
+.v-reproduced{background:#e3f4e3;padding:0 4px}.v-not-reproduced{background:#fbe1e1;padding:0 4px}
+.v-not-tested{background:#eee;padding:0 4px}
 """
 
 
@@ -40,16 +43,24 @@ def table_html(rows: Sequence[Mapping[str, Any]], cols: Sequence[str], status_co
     for r in rows:
         cls = str(r.get(status_col, "")).replace(" ", "-") if status_col else ""
         body.append(f"<tr class='{html.escape(cls)}'>" + "".join(f"<td>{_esc(r.get(c))}</td>" for c in cols) + "</tr>")
-    return f"<table><tr>{head}</tr>{''.join(body)}</table>"
+    return f"<div class='tablebox'><table><tr>{head}</tr>{''.join(body)}</table></div>"
+
+
+#: Whether figures are embedded in ``index.html`` (base64, one file to send: ``--self-contained``)
+#: or linked as the PNG files beside it (the default: an unchanged figure is stored once).
+EMBED_FIGURES = False
 
 
 def figure_html(png: Path, caption: str, rel_to: Path) -> str:
     if not png.exists():
         return f"<p><em>figure missing: {html.escape(png.name)}</em></p>"
-    b64 = base64.b64encode(png.read_bytes()).decode()
     csv = png.with_suffix(".csv")
     link = f" Data: <a href='{html.escape(str(csv.relative_to(rel_to)))}'>{html.escape(csv.name)}</a>." if csv.exists() else ""
-    return (f"<figure><img alt='{html.escape(png.stem)}' style='max-width:100%' src='data:image/png;base64,{b64}'/>"
+    if EMBED_FIGURES:
+        src = "data:image/png;base64," + base64.b64encode(png.read_bytes()).decode()
+    else:
+        src = html.escape(str(png.relative_to(rel_to)))
+    return (f"<figure><img alt='{html.escape(png.stem)}' style='max-width:100%' src='{src}'/>"
             f"<figcaption>{html.escape(caption)}{link}</figcaption></figure>")
 
 

@@ -1,4 +1,4 @@
-"""Report sections that read DEM-side analyses and committed result files (issues 11–14, 16).
+"""Report sections that read DEM-side analyses and committed result files.
 
 Each function takes the pipeline's results (and the report directory), writes its table(s) as
 CSV/JSON beside the report and returns ``(title, html)``. Inputs that do not exist yet show as
@@ -453,7 +453,7 @@ def top_layer(results: dict[str, Any], out_dir: Path) -> tuple[str, str]:
 
 def dem_boundaries(results: dict[str, Any], out_dir: Path) -> tuple[str, str]:
     """Status of the continuum routes solved with DEM-measured top/base; profiles are in the figures."""
-    title = "Continuum routes with DEM-measured boundaries and the full_pressure top (issue 13.4)"
+    title = "Continuum routes with DEM-measured boundaries and the full_pressure top"
     rows = []
     for sid, e in results["scenarios"].items():
         for name, r in (e.get("dem_bc_routes") or {}).items():
@@ -528,7 +528,7 @@ def existence_committed(out_dir: Path, results_dir: Path = RESULTS_DIR) -> tuple
 
 
 def stability(out_dir: Path, path: Path = STABILITY_JSON, bad_input: Path = BAD_INPUT_DOC) -> tuple[str, str]:
-    title = "Numerical stability and bad input (issue 14)"
+    title = "Numerical stability and bad input"
     rel = os.path.relpath(bad_input.resolve(), Path(out_dir).resolve()) if bad_input.exists() else ""
     link = (f"<p>Bad-input cases tried and their outcomes: <a href='{html.escape(rel)}'>"
             "docs/bad_input.md</a>.</p>" if bad_input.exists() else _missing("docs/bad_input.md"))

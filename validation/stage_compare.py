@@ -264,7 +264,7 @@ def _not_run(what: str) -> dict[str, Any]:
 
 
 def energy_budget(sc, dem: dict[str, Any]) -> dict[str, Any]:
-    """The DEM energy budget of one steady profile (issue 13.2): `harness.energy_budget`."""
+    """The DEM energy budget of one steady profile: `harness.energy_budget`."""
     from harness.energy_budget import energy_budget as budget
 
     p = dem.get("profile")
@@ -297,7 +297,7 @@ def constitutive(sc, dem: dict[str, Any]) -> dict[str, Any]:
 
 
 def top_layer(sc, dem: dict[str, Any]) -> dict[str, Any]:
-    """Top-of-layer values at the candidate placements against eqs. 36–38 (issue 13.3):
+    """Top-of-layer values at the candidate placements against eqs. 36–38:
     ``rows`` for the report (`harness.top_layer.top_table`) and ``measured`` (the ``pressure``
     placement, `harness.top_layer.measured_top`) for the continuum routes' measured top."""
     from harness import top_layer as tl

@@ -69,7 +69,7 @@ def _read_profile(cache: Cache, sid: str, stage: str) -> dict[str, np.ndarray] |
 def summary_of(res, elapsed: float) -> dict[str, Any]:
     """The cached summary of a solve: ``wall_s`` = seconds, ``s_b`` = basal shear stress.
 
-    A `SolveResult.summary` from before issue 15 put the basal shear stress under ``wall_s``;
+    A `SolveResult.summary` from an earlier version put the basal shear stress under ``wall_s``;
     it is kept under ``s_b`` there, never overwritten by a time.
     """
     summ = res.summary()
@@ -201,7 +201,7 @@ def measured_base(cache: Cache, template: EKTModel, cfg: ValidateConfig, u_b: fl
 
 
 def supports_measured_top() -> bool:
-    """Whether `EKTModel` has the ``top = "measured"`` closure (issue 11)."""
+    """Whether `EKTModel` has the ``top = "measured"`` closure."""
     import dataclasses
 
     names = {f.name for f in dataclasses.fields(EKTModel)}

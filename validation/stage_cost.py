@@ -1,7 +1,7 @@
 """Accuracy-against-cost stage of ``harness validate``: continuum knob sweeps and the DEM ladder.
 
 Continuum: the BVP tolerance and the FiPy grid, each solve's error against the finest converged
-level. DEM ladder (issue 12.2): one scenario at every fidelity level that has data (committed or
+level. DEM ladder: one scenario at every fidelity level that has data (committed or
 local), each level's difference from the paper level in core ν, T, u, u_b, Q_b and h, with the
 error bar sqrt(se_level² + se_paper²), against wall time and particle-steps.
 """

@@ -1,4 +1,4 @@
-"""``harness dem-export``: keep a finished DEM run in the committed data set (issue 12.4)."""
+"""``harness dem-export``: keep a finished DEM run in the committed data set."""
 
 from __future__ import annotations
 

@@ -15,6 +15,8 @@ def add_common(p: argparse.ArgumentParser) -> None:
 
     p.add_argument("--fidelity", default=DEFAULT_FIDELITY,
                    help=f"DEM fidelity level (see `harness run --help`; default {DEFAULT_FIDELITY}, the committed data set)")
+    p.add_argument("--self-contained", action="store_true",
+                   help="embed the figures in index.html (one file to send); default: PNG files beside it")
     p.add_argument("--engine", default=DEFAULT_ENGINE, choices=("yade", "lammps", "both"),
                    help=f"DEM engine (default {DEFAULT_ENGINE}); 'both' adds the engine-agreement table")
     p.add_argument("--top", default="printed", choices=[k for k in TOP_CLOSURES if k != "measured"],
@@ -68,8 +70,10 @@ def register(sub) -> None:
 
 
 def config_from_args(args: argparse.Namespace):
+    from validation import report
     from validation.config import ValidateConfig
 
+    report.EMBED_FIGURES = bool(getattr(args, "self_contained", False))
     if getattr(args, "jobs", 1) < 1:
         raise ValueError(f"--jobs must be >= 1; got {args.jobs}")
     if getattr(args, "max_particles", 1) < 1:

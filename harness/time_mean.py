@@ -101,3 +101,84 @@ def mean_standard_error(x, min_blocks: int = MIN_BLOCKS) -> np.ndarray:
     if x.shape[0] < min_blocks:
         return np.full(x.shape[1:], np.inf)
     return blocking(x, min_blocks).se
+
+
+@dataclass(frozen=True)
+class WanderingMean:
+    """Result of `wandering_mean_error`: standard error of the mean, τ in samples, the effective
+    number of independent samples n/τ and the half-width of the nominal 90 % interval."""
+
+    se: float
+    tau: float
+    n_eff: float
+    half90: float
+
+
+#: `wandering_mean_error` reads lags until the autocorrelation falls to this (or to its noise
+#: 2/√n): below it ρ(k)^{1/k} is too noisy to say more about the memory than the lags before.
+ACF_FLOOR = 0.2
+
+
+def _acf(x: np.ndarray, kmax: int) -> np.ndarray:
+    d = x - x.mean()
+    n = len(d)
+    c0 = float(d @ d) / n
+    return np.array([float(d[: n - k] @ d[k:]) / n / c0 if c0 > 0 else 0.0 for k in range(kmax + 1)])
+
+
+def wandering_mean_error(x, c: float = 5.0) -> WanderingMean:
+    """Error of the mean of a series whose correlation time is a sizeable fraction of its window
+    (a paper-level core velocity: τ of 10–60 (d/g)^½ in a 500 window of 250 samples).
+
+    Blocking (`blocking`) needs blocks much longer than τ and finds no plateau there; its s.e. is
+    then 10–30 % low. Here, three corrections a short window needs:
+
+    1. τ as the largest of the AR(1) times the autocorrelation implies lag by lag,
+       φ_k = ρ(k)^{1/k} for every lag k ≤ n/10 up to the first ρ(k) not above `ACF_FLOOR` (or its
+       noise 2/√n),
+       each with the finite-sample bias of a lag-1 estimate removed (E r ≈ φ − (1 + 3φ)/n,
+       Marriott & Pope 1954), and never below Sokal's windowed integrated τ (window M ≥ c τ; as
+       `emcee.autocorr.integrated_time` computes it): a slow component that the lag-1 value
+       hides under a fast one is seen at the longer lags;
+    2. the sample variance's bias for correlated data, E s² = σ² (1 − τ/n), divided out;
+    3. the interval from Student's t with n/τ − 1 degrees of freedom (at least 1), not the
+       normal quantile: with four effective samples the 90 % half-width is 2.35 s.e., not 1.64.
+
+    Validated on AR(1) series sampled like a paper window (τ_c = 10, 30, 60 (d/g)^½, 250
+    samples 2 apart): coverage of the nominal 90 % intervals 0.91–0.93 (blocking 0.62–0.83, emcee's
+    τ 0.54–0.79 there); on a two-timescale series (τ_c 4 and 60 at equal variance) 0.82, short of
+    0.90 but above blocking's 0.67 (benchmarks/bench_time_mean.py, benchmarks/results/time_mean.json).
+    On long series the lag-by-lag maximum is conservative (τ high by up to ~1.5×).
+
+    >>> import numpy as np
+    >>> rng = np.random.default_rng(1)
+    >>> e = [0.0]
+    >>> for _ in range(4999): e.append(0.9 * e[-1] + rng.normal())
+    >>> w = wandering_mean_error(np.array(e))
+    >>> bool(15 < w.tau < 28), bool(w.half90 > 1.64 * w.se)  # AR(1) phi = 0.9: tau = 19
+    (True, True)
+    """
+    x = np.asarray(x, float).ravel()
+    n = len(x)
+    if n < 8:
+        raise ValueError(f"wandering_mean_error needs at least 8 samples; got {n}")
+    rho = _acf(x, n // 2)
+    tau_ar = 1.0
+    for k in range(1, max(1, n // 10) + 1):
+        if k > 1 and rho[k] <= max(2.0 / np.sqrt(n), ACF_FLOOR):
+            break
+        phi = max(float(rho[k]), 0.0) ** (1.0 / k)
+        phi = min(max((n * phi + 1.0) / (n - 3.0), 0.0), 0.999)
+        tau_ar = max(tau_ar, (1.0 + phi) / (1.0 - phi))
+    # Sokal's automatic window on the empirical autocorrelation
+    tau_s = 1.0
+    for m in range(1, n // 2):
+        tau_s = 1.0 + 2.0 * float(rho[1: m + 1].sum())
+        if m >= c * tau_s:
+            break
+    tau = max(tau_ar, tau_s, 1.0)
+    tau = min(tau, n / 2.0)  # at least two effective samples (beyond that the window says nothing)
+    var = float(x.var(ddof=1)) / max(1.0 - tau / n, 0.5)
+    se = float(np.sqrt(var * tau / n))
+    dof = max(n / tau - 1.0, 1.0)
+    return WanderingMean(se=se, tau=float(tau), n_eff=float(n / tau), half90=float(stats.t.ppf(0.95, dof) * se))

@@ -114,3 +114,23 @@ def test_committed_basal_traction_carries_the_weight(entry):
     # negative control: the w = 1 kernel shear stress at z_b misses it by far more than that
     if not prov["effective_scenario"].get("sidewalls"):
         assert abs(b["s_b_cg_w1"] - b["s_b_momentum"]) > 2 * tol
+
+
+def test_no_named_set_of_the_data_set_is_a_copy_of_a_main_entry():
+    """A window kept as an earlier set is another window of the flow, never a copy of the main
+    entry (a copy would pass as a perfect repeat); and the catalog lists each set's entry once."""
+    from validation.dem_dataset import VARIANTS_DIR, catalog, list_entries, load_entry
+
+    sets = [p for p in sorted((ROOT / VARIANTS_DIR).glob("*")) if p.is_dir()]
+    assert sets
+    for root in sets:
+        for fid, eng, sid in list_entries(root):
+            v, main = load_entry(root, fid, eng, sid), load_entry(ROOT, fid, eng, sid)
+            if v is None or main is None:
+                continue
+            assert v.key != main.key, f"{root.name}/{fid}/{eng}/{sid} is the main entry's copy"
+            if (v.path / "profiles_w1.csv").exists() and (main.path / "profiles_w1.csv").exists():
+                assert (v.path / "profiles_w1.csv").read_bytes() != (main.path / "profiles_w1.csv").read_bytes()
+    rows = catalog(ROOT)["rows"]
+    keys = [(r["set"], r["level"], r["engine"], r["scenario"]) for r in rows]
+    assert len(keys) == len(set(keys))

@@ -212,3 +212,21 @@ def test_a_window_too_noisy_to_tell_is_open_not_drifting():
     rec = steady.window_verdict(np.arange(0.0, 500.0, DT), {"KE": np.full(2500, 1.0)}, 0.01)
     assert rec["verdict"] == "steady" and rec["series"]["KE"]["drift"] == pytest.approx(0.0, abs=1e-12)
     assert steady.window_verdict(np.array([1.0]), {"KE": np.ones(1)}, 0.01)["verdict"] is None
+
+
+def test_wandering_mean_error_covers_a_fixed_small_case():
+    """The slowly-wandering-mean estimator on 300 AR(1) series sampled like a paper window
+    (250 samples, τ_c = 30 (d/g)^½ at spacing 2: τ_int = 30 samples): its 90 % intervals cover
+    the true mean at least 85 % of the time (binomial sd of a 0.90 coverage over 300: 0.017; the
+    benchmark's 2000 series give 0.93), where blocking's cover fewer than 82 % (0.76 there)."""
+    from harness.time_mean import blocking, wandering_mean_error
+
+    rng = np.random.default_rng(7)
+    phi = np.exp(-2.0 / 30.0)
+    x = np.empty((300, 250))
+    x[:, 0] = rng.normal(size=300)
+    for k in range(1, 250):
+        x[:, k] = phi * x[:, k - 1] + np.sqrt(1 - phi ** 2) * rng.normal(size=300)
+    cov_w = np.mean([abs(s.mean()) <= wandering_mean_error(s).half90 for s in x])
+    cov_b = np.mean([abs(s.mean()) <= 1.6449 * float(blocking(s).se) for s in x])
+    assert cov_w >= 0.85 and cov_b < 0.82, (cov_w, cov_b)

@@ -105,9 +105,54 @@ def window_repeats(results_root=None) -> dict[str, Any]:
                 extra[f"t_{key}"] = (f"[{float(t_end) - float(t_avg):.0f}, {float(t_end):.0f}]"
                                      if t_end is not None and t_avg else None)
                 extra[f"window_{key}"] = dem_dataset.window_drift(e.energy, t_end, t_avg, fid)["avg_window_verdict"]
-            rows += [{**extra, **r} for r in agreement.agreement_table({"main": a.profiles["w1"],
-                                                                       "repeat": b.profiles["w1"]})]
+            table = agreement.agreement_table({"main": a.profiles["w1"], "repeat": b.profiles["w1"]})
+            rows += [{**extra, **r} for r in with_wandering_errors(table, se_factors(a.path), se_factors(b.path))]
     return {"rows": rows, "spread": window_spread(windows)}
+
+
+def se_factors(entry_dir: Path) -> dict[str, float]:
+    """Per core quantity (nu_core, u_core, T_core, and u_b from the slab at z_b), the ratio of
+    the slowly-wandering-mean error (`harness.time_mean.wandering_mean_error`) to the blocking
+    error (`harness.time_mean.blocking`) of the window's slab series (``slab_series.npz``: per
+    snapshot, 1 d slabs; the core = the slabs between 3 d above z_b and 3 d below the mean
+    centre-of-mass height's surface). The CG standard errors come from the same blocking of the
+    same snapshots, so this factor carries the correction over to them. {} without a series."""
+    from harness.dem.regions import Z_B
+    from harness.time_mean import blocking, wandering_mean_error
+
+    f = Path(entry_dir) / "slab_series.npz"
+    if not f.exists():
+        return {}
+    d = np.load(f)
+    z = d["z"]
+    nu_mean = d["nu"].mean(axis=0)
+    dense = nu_mean > 0.5 * float(np.max(nu_mean))
+    top = float(z[dense].max()) if dense.any() else float(z[-1])
+    core = (z > Z_B + 3.0) & (z < top - 3.0)
+    out: dict[str, float] = {}
+    series = {"nu_core": d["nu"][:, core].mean(axis=1), "u_core": d["u"][:, core].mean(axis=1),
+              "T_core": d["T"][:, core].mean(axis=1), "u_b": d["u"][:, int(np.argmin(np.abs(z - Z_B)))]}
+    for name, x in series.items():
+        x = np.asarray(x, float)
+        if len(x) < 16 or not np.isfinite(x).all():
+            continue
+        b = float(blocking(x).se)
+        out[name] = float(wandering_mean_error(x).se) / b if b > 0 else float("nan")
+    return out
+
+
+def with_wandering_errors(rows: list[dict[str, Any]], fa: dict[str, float], fb: dict[str, float],
+                          a: str = "main", b: str = "repeat") -> list[dict[str, Any]]:
+    """Agreement rows with each side's s.e. scaled by its `se_factors` (1 where none): columns
+    ``se_factor_<a>``, ``se_factor_<b>``, ``z_wandering`` and ``agree_wandering`` (|z| ≤ 3)."""
+    out = []
+    for r in rows:
+        ka, kb = fa.get(r["quantity"], 1.0), fb.get(r["quantity"], 1.0)
+        sig = math.hypot(r[f"{a}_se"] * ka, r[f"{b}_se"] * kb)
+        z = r["difference"] / sig if sig > 0 else float("nan")
+        out.append({**r, f"se_factor_{a}": ka, f"se_factor_{b}": kb, "z_wandering": z,
+                    "agree_wandering": bool(abs(z) <= 3.0) if math.isfinite(z) else None})
+    return out
 
 
 def window_spread(windows: dict[tuple[str, str, str], dict[str, Any]]) -> list[dict[str, Any]]:

@@ -208,8 +208,10 @@ def test_the_resume_bundle_keeps_an_averaging_run_as_state_checkpoint_and_chunk(
     run = run.rename(root / "yade" / "en0.7-th26" / "paper")
     (run / "checkpoints").mkdir()
     (run / "checkpoints" / "ckpt_0003.bin.gz").write_bytes(b"ck")
+    (run / "checkpoints" / "ckpt_0002.bin.gz").write_bytes(b"older")
     st = json.loads((run / "state.json").read_text())
-    st.update(checkpoint="checkpoints/ckpt_0003.bin.gz", history=[], snapshot_index=6)  # 6 of 8 saved
+    st.update(checkpoint="checkpoints/ckpt_0003.bin.gz", snapshot_index=6,  # 6 of 8 saved
+              history=[{"segment": 2, "checkpoint": "checkpoints/ckpt_0002.bin.gz"}])
     (run / "state.json").write_text(json.dumps(st))
     repo = Path(__file__).resolve().parents[1]
     dest = tmp_path / "bundle"
@@ -218,6 +220,8 @@ def test_the_resume_bundle_keeps_an_averaging_run_as_state_checkpoint_and_chunk(
     assert out.returncode == 0, out.stderr
     kept = dest / "yade" / "en0.7-th26" / "paper"
     assert (kept / "checkpoints" / "ckpt_0003.bin.gz").exists() and not (kept / "snapshots").exists()
+    # one checkpoint per running run: the latest, not its fall-backs (the bundle's size in git)
+    assert sorted(p.name for p in (kept / "checkpoints").iterdir()) == ["ckpt_0003.bin.gz"]
     assert [(c.i0, c.i1) for c in chunks.list_chunks(kept)] == [(0, 6)]
     new = tmp_path / "new"
     out = subprocess.run([str(repo / "scripts" / "dem_resume_bundle"), "--restore", str(new)], cwd=repo,

@@ -525,6 +525,8 @@ def _gate(cid: str, paper: Results) -> str | None:
 
 def _beyond(fn: Callable, beyond: Results, paper_row: dict[str, str]) -> str:
     """The same claim evaluated on the scenes beyond the paper (never a verdict: a reading)."""
+    if paper_row["id"].split("[")[0] not in DEM_CLAIMS + SIDEWALL_CLAIMS:
+        return ""  # the continuum claims are about the paper's cases, not about scenes
     if not beyond.get("scenarios") and not beyond.get("sidewall_runs"):
         return ""
     try:

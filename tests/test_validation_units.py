@@ -632,3 +632,22 @@ def test_two_windows_of_the_same_flow_are_compared_in_units_of_their_errors(tmp_
     (sp,) = [r for r in stage_compare.window_repeats(tmp_path)["spread"] if r["quantity"] == "nu_core"]
     assert sp["n_windows"] == 2 and sp["sd_between"] == pytest.approx(0.01 / 2**0.5)
     assert sp["se_rms"] == pytest.approx((12.5e-6) ** 0.5) and sp["ratio"] == pytest.approx(2.0)
+
+
+def test_profile_figure_draws_only_steady_routes_and_predicted_fields(tmp_path):
+    """A route without a steady state is named in the caption, not drawn; the baselines (no T)
+    are drawn only in the ν and u panels (read back from the figure's CSV)."""
+    import pandas as pd
+
+    from validation import figures
+
+    z = np.linspace(1.5, 20, 50)
+    prof = {"z": z, "nu": 0.5 + 0 * z, "T": 0.1 + 0 * z, "u": z}
+    dem = {"z": z, "nu": 0.5 + 0 * z, "T": 0.1 + 0 * z, "vx": z}
+    png = tmp_path / "p.png"
+    figures.plot_profiles(png, "t", dem, {"bvp": prof, "fipy": prof, "mu_i": {**prof, "T": 0 * z}},
+                          statuses={"bvp": "ok", "fipy": "no_steady_state", "mu_i": "ok"})
+    df = pd.read_csv(png.with_suffix(".csv"))
+    assert set(df.source) == {"DEM", "bvp", "mu_i"}  # fipy not drawn
+    assert set(df[df.source == "mu_i"].field) == {"nu", "u"}
+    assert set(df[df.source == "bvp"].field) == {"nu", "T", "u"}

@@ -43,6 +43,8 @@ def route_style(name: str) -> dict[str, Any]:
         return {**ROUTE_STYLE[base], "color": colour, "lw": 1.0, "label": f"{ROUTE_STYLE[base]['label']} ({variant}"}
     return dict(ls="-.", color="C7", label=name)
 DEM_STYLE = dict(fmt="o", ms=3.5, mfc="none", color="k", ecolor="0.5", elinewidth=0.8, capsize=0)
+#: The fields each route predicts (every field unless listed): the baselines have no temperature.
+ROUTE_FIELDS = {"mu_i": ("nu", "u"), "ngf": ("nu", "u")}
 FIELDS = (("nu", "nu", r"$\nu$"), ("T", "T", r"$T/(gd)$"), ("u", "vx", r"$u/(gd)^{1/2}$"))
 
 #: Style of every figure, applied per figure (no global matplotlib state is changed).
@@ -86,8 +88,9 @@ def plot_profiles(
 
     ``dem_others``: further DEM series (e.g. a second engine), drawn with other symbols.
     """
-    fig, axes = _subplots(1, 3, figsize=(8.4, 3.4), sharey=True)
+    fig, axes = _subplots(1, 3, figsize=(8.4, 3.6), sharey=True)
     rows = []
+    not_drawn: dict[str, str] = {}
     series = [(dem_label, dem, DEM_STYLE)] + [
         (lab, d, {**DEM_STYLE, "fmt": "s^Dv"[k % 4], "color": f"C{5 + k}", "ecolor": f"C{5 + k}"})
         for k, (lab, d) in enumerate((dem_others or {}).items())]
@@ -106,11 +109,13 @@ def plot_profiles(
         for name, prof in routes.items():
             if prof is None or "z" not in prof or len(prof["z"]) == 0:
                 continue
-            st = route_style(name)
             verdict = (statuses or {}).get(name, "ok")
-            if verdict != "ok":  # a relaxed or last state, drawn as evidence: say it is not a steady solution
-                st["label"] = f"{st['label']} [{verdict}]"
-                st["lw"] = 0.9
+            if verdict != "ok":  # not a steady solution: named in the caption, not drawn
+                not_drawn.setdefault(name, verdict)
+                continue
+            if key not in ROUTE_FIELDS.get(name.split(" ")[0], (key,)):
+                continue  # a field the route does not predict (the baselines have no T)
+            st = route_style(name)
             ax.plot(prof[key], prof["z"], **{"lw": 1.3, **st})
             rows += [dict(source=name, field=key, z=zz, value=v, se=np.nan) for zz, v in zip(prof["z"], prof[key])]
         ax.axhline(z_b, color="0.8", lw=0.6, zorder=0)
@@ -123,11 +128,20 @@ def plot_profiles(
             if l_ not in labels:
                 handles.append(h_)
                 labels.append(l_)
+    # one shared legend below the panels (off the data, the panels keep their width), then what
+    # is not drawn: routes without a steady state and missing inputs
+    ncol = 4
+    fig.legend(handles, labels, loc="upper center", ncol=ncol, frameon=False, fontsize=7,
+               bbox_to_anchor=(0.5, 0.0))
+    below = -0.06 * (1 + (len(labels) + ncol - 1) // ncol)
+    caption = []
+    if not_drawn:
+        caption.append("not drawn (no steady state): " + ", ".join(f"{k} [{v}]" for k, v in not_drawn.items()))
     if notes:
-        missing = "; ".join(f"{k}: {v}" for k, v in notes.items())
-        fig.text(0.01, -0.04, missing, fontsize=7, color="0.3", wrap=True)
-    fig.legend(handles, labels, loc="upper center", ncol=4, frameon=False, bbox_to_anchor=(0.5, 1.06))
-    fig.suptitle(title, y=1.12, fontsize=10)
+        caption.append("; ".join(f"{k}: {v}" for k, v in notes.items()))
+    if caption:
+        fig.text(0.01, below - 0.02, "\n".join(caption), fontsize=7, color="0.3", wrap=True, va="top")
+    fig.suptitle(title, y=1.0, fontsize=10)
     return _save(fig, path, pd.DataFrame(rows, columns=["source", "field", "z", "value", "se"]))
 
 

@@ -82,3 +82,12 @@ def test_variants_are_runnable_by_id():
 def test_version_names_the_installed_source():
     r = _harness("--version", check=True)
     assert "ekt-harness" in r.stdout and str(scn.SCENARIO_DIR) in r.stdout
+
+
+def test_no_steady_state_with_the_printed_top_points_to_closures_that_have_states():
+    from continuum.model import EKTModel
+    from harness.commands.solve import closures_with_states
+
+    hint = closures_with_states(EKTModel(en=0.7, theta_deg=26.0), "bvp")
+    assert hint and "--top full_pressure" in hint  # the committed maps: full_pressure is steady there
+    assert closures_with_states(EKTModel(en=0.7, theta_deg=26.5), "bvp") is None  # not a mapped case

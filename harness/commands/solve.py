@@ -103,6 +103,32 @@ def run(args: argparse.Namespace) -> int:
     else:
         s = res.summary()
         print(f"{s['route']}: {s['status']} - {s['message']}")
-        if s["h"] is not None:
+        if s["h"] is not None and s["status"] == "ok":
             print("  " + "  ".join(f"{k}={s[k]:.5g}" for k in ("h", "nu_b", "nu_max", "T_b", "u_b", "u_top", "s_b", "wall_s")))
+        hint = closures_with_states(model, args.route) if s["status"] == "no_steady_state" else None
+        if hint:
+            print(f"  hint: {hint}")
     return 2 if res.status == "invalid_input" else 0
+
+
+def closures_with_states(model, route: str) -> str | None:
+    """For a model without a steady state at a case of the committed existence maps
+    (validation/results/existence_<route>_<closure>.csv), the other top closures that have one
+    there, as a one-line hint; None when the maps do not cover the case or none has."""
+    from validation.claims import EXISTENCE_CLOSURES, EXISTENCE_DIR, _existence_map
+
+    key = (round(float(model.en), 3), round(float(model.theta_deg), 3))
+    found, covered = [], False
+    for closure in EXISTENCE_CLOSURES:
+        if closure == model.top:
+            continue
+        for r in ("bvp", "fipy"):
+            m = _existence_map(r, closure, EXISTENCE_DIR)
+            if m and key in m:
+                covered = True
+                if m[key] == "ok":
+                    found.append(f"--top {closure} ({r})")
+    if not covered or not found:
+        return None
+    return ("the committed existence maps have steady states at e_n = %g, theta = %g deg with "
+            % key + ", ".join(dict.fromkeys(found)) + " (validation/results/existence_*.csv)")

@@ -13,14 +13,14 @@ import pytest
 from harness import scenarios as scn
 
 
-def _harness(*args, env_dir=None, check=False):
+def _harness(*args, env_dir=None, check=False, timeout=600):
     import os
 
     env = dict(os.environ)
     if env_dir is not None:
         env[scn.USER_SCENARIOS_ENV] = str(env_dir)
     return subprocess.run([sys.executable, "-m", "harness.cli", *args], capture_output=True, text=True, env=env,
-                          check=check, timeout=120)
+                          check=check, timeout=timeout)
 
 
 def test_the_template_is_a_valid_scene():
@@ -91,3 +91,35 @@ def test_no_steady_state_with_the_printed_top_points_to_closures_that_have_state
     hint = closures_with_states(EKTModel(en=0.7, theta_deg=26.0), "bvp")
     assert hint and "--top full_pressure" in hint  # the committed maps: full_pressure is steady there
     assert closures_with_states(EKTModel(en=0.7, theta_deg=26.5), "bvp") is None  # not a mapped case
+
+
+@pytest.mark.slow
+def test_a_user_scene_round_trip_with_the_real_engine(tmp_path):
+    """Template → a directory of one's own → listed with its source → a LAMMPS smoke run →
+    `harness validate ID` → the report leads with it ("This run"), and no claim is decided by it.
+    Real LAMMPS; ~3 min."""
+    import shutil
+
+    if shutil.which("lmp") is None:
+        pytest.skip("LAMMPS (lmp) not installed")
+    scenes = tmp_path / "scenes"
+    scenes.mkdir()
+    text = (scn.TEMPLATE.replace("n_flowing = 3500", "n_flowing = 400").replace("lx = 20.0", "lx = 5.0")
+            .replace("ly = 10.0", "ly = 5.0").replace("n_base = 130", "n_base = 20"))
+    (scenes / "en0.8-th25.toml").write_text(text)
+    r = _harness("scenarios", env_dir=scenes, check=True)
+    assert "en0.8-th25" in r.stdout and str(scenes / "en0.8-th25.toml") in r.stdout
+    r = _harness("run", "en0.8-th25", "--fidelity", "smoke", "--engine", "lammps", "--root", str(tmp_path / "runs"),
+                 "--json", "--quiet", env_dir=scenes)
+    assert r.returncode == 0, r.stderr[-2000:]
+    out = tmp_path / "report"
+    r = _harness("validate", "en0.8-th25", "--fidelity", "smoke", "--engine", "lammps", "--dem-root",
+                 str(tmp_path / "runs"), "--cache", str(tmp_path / "cache"), "--out", str(out), "--no-existence",
+                 "--no-cost", "--routes", "algebraic", "bvp", "--json", env_dir=scenes)
+    assert r.returncode == 0, r.stderr[-2000:]
+    html = (out / "index.html").read_text()
+    first = html.index("<h2 id='s0'>")
+    assert html[first:first + 40].endswith("This run</h2>") or "This run" in html[first:first + 40]
+    assert "en0.8-th25" in html[first:html.index("<h2 id='s1'>")]
+    claims = json.loads((out / "claims.json").read_text())
+    assert all("en0.8-th25" not in c["evidence"] for c in claims)

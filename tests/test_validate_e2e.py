@@ -115,7 +115,10 @@ def test_report_parses_and_every_figure_exists(sweep):
     index = tmp / "report" / "index.html"
     parser = _Collect()
     parser.feed(index.read_text())
-    assert parser.imgs and all(src.startswith("data:image/png;base64,") for src in parser.imgs)
+    # figures are PNG files beside index.html, linked relatively (an unchanged figure is stored once)
+    assert parser.imgs and all(src.startswith("figures/") and src.endswith(".png") for src in parser.imgs)
+    for src in parser.imgs:
+        assert (index.parent / src).exists(), src
     for href in parser.links:
         if not href.startswith("#"):
             assert (index.parent / href).exists(), href  # the CSV beside every figure

@@ -651,3 +651,14 @@ def test_profile_figure_draws_only_steady_routes_and_predicted_fields(tmp_path):
     assert set(df.source) == {"DEM", "bvp", "mu_i"}  # fipy not drawn
     assert set(df[df.source == "mu_i"].field) == {"nu", "u"}
     assert set(df[df.source == "bvp"].field) == {"nu", "T", "u"}
+
+
+def test_figures_are_linked_or_embedded_on_request(tmp_path, monkeypatch):
+    from validation import report
+
+    png = tmp_path / "figures" / "f.png"
+    png.parent.mkdir()
+    png.write_bytes(b"\x89PNG fake")
+    assert "src='figures/f.png'" in report.figure_html(png, "c", tmp_path)
+    monkeypatch.setattr(report, "EMBED_FIGURES", True)  # --self-contained
+    assert "src='data:image/png;base64," in report.figure_html(png, "c", tmp_path)

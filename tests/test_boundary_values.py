@@ -134,3 +134,33 @@ def test_no_named_set_of_the_data_set_is_a_copy_of_a_main_entry():
     rows = catalog(ROOT)["rows"]
     keys = [(r["set"], r["level"], r["engine"], r["scenario"]) for r in rows]
     assert len(keys) == len(set(keys))
+
+
+@pytest.mark.parametrize("entry", list(_committed_paper()), ids=lambda d: f"{d.parent.name}/{d.name}")
+def test_committed_stress_profiles_obey_the_momentum_balance(entry):
+    """In a steady periodic chute the CG stresses of the core obey eqs. 18–19 point by point:
+    s(z) = sin θ ∫_z^∞ ν dz and σ_zz(z) = cos θ ∫_z^∞ ν dz (w = 1 d profile; the kernel form of
+    the balance is exact for a time mean without acceleration). Tolerance per point max(2 %, 4 s.e.):
+    measured over the ten committed periodic paper entries the worst core point lies at 3.5 s.e.
+    (5.4 %, en0.5-th28 and en0.7-th28), the expected maximum of ~10 independent kernel widths of
+    noise whose blocking s.e. run 10–30 % low. A sign flip fails (the control below); a weight
+    error of a few per cent would not be seen at this tolerance (the base-drag test is tighter)."""
+    import json
+
+    from harness.dem.regions import core_mask, free_surface
+
+    prov = json.loads((entry / "provenance.json").read_text())
+    e = prov["effective_scenario"]
+    if e.get("sidewalls"):
+        pytest.skip("with sidewalls the walls take part of the weight (eq. 19's wall term)")
+    p = dem_dataset.read_profiles(entry)["w1"]
+    z, nu = p["z"].to_numpy(), np.nan_to_num(p["nu"].to_numpy())
+    th = math.radians(float(e["theta"]))
+    above = np.array([np.trapezoid(nu[z >= zz], z[z >= zz]) for zz in z])
+    m = core_mask(z, free_surface(z, nu))
+    for col, trig, tag in (("s", math.sin(th), "s"), ("szz", math.cos(th), "szz")):
+        got, se = p[col].to_numpy()[m], p[f"{col}_se"].to_numpy()[m]
+        want = trig * above[m]
+        tol = np.maximum(0.02 * np.abs(want), 4 * se)
+        assert np.all(np.abs(got - want) <= tol), (tag, float(np.max(np.abs(got - want) / se)))
+        assert not np.all(np.abs(-got - want) <= tol)  # negative control: the sign matters

@@ -1,0 +1,119 @@
+"""The constitutive functions against an independent transcription of ``ekt_equations.md``
+(Table 1 corrected, eqs. 25–29), for e_n = 0.5, 0.6 and 0.7 — and the printed check values at
+half their last printed digit. Units d = ρ_p = g = 1.
+
+The module `continuum.constitutive` is the code every route calls; a coefficient slipped there
+would move every route together and no cross-check between routes would see it. Here each
+function is written out again from the reference text, term by term.
+"""
+
+from __future__ import annotations
+
+import math
+from decimal import Decimal
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from continuum import constitutive as c
+
+NU_C, NU_F = 0.59, 0.64
+
+
+def eps_ref(en, mu):  # eq. 27 as the parameter table prints it
+    return en - 1.5 * mu * math.exp(-3 * mu)
+
+
+def g0_ref(nu, nu_c=NU_C):
+    fcs = (2 - nu) / (2 * (1 - nu) ** 3)
+    if nu <= 0.4:
+        return fcs
+    w = ((nu - 0.4) / (nu_c - 0.4)) ** 2
+    return (1 - w) * fcs + w * 2 / (nu_c - nu)
+
+
+def dg0_ref(nu, nu_c=NU_C):
+    fcs = (2 - nu) / (2 * (1 - nu) ** 3)
+    dfcs = (5 - 2 * nu) / (2 * (1 - nu) ** 4)  # d/dν of (2 − ν)/[2(1 − ν)³]
+    if nu <= 0.4:
+        return dfcs
+    w = ((nu - 0.4) / (nu_c - 0.4)) ** 2
+    dw = 2 * (nu - 0.4) / (nu_c - 0.4) ** 2
+    return (1 - w) * dfcs - dw * fcs + dw * 2 / (nu_c - nu) + w * 2 / (nu_c - nu) ** 2
+
+
+def table1(nu, e, mu=0.45, nu_c=NU_C, nu_f=NU_F):
+    g = g0_ref(nu, nu_c)
+    G = nu * g
+    H = 1 / nu + dg0_ref(nu, nu_c) / g
+    F = (1 + e) / 2 + 1 / (4 * G)
+    J = (1 + e) / 2 + (math.pi / 32) * (5 + 2 * (1 + e) * (3 * e - 1) * G) * (5 + 4 * (1 + e) * G) / (
+        (24 - 6 * (1 - e) ** 2 - 5 * (1 - e ** 2)) * G ** 2)
+    M = (1 + e) / 2 + 9 * math.pi / (144 * (1 + e) * G ** 2) * (5 + 3 * G * (2 * e - 1) * (1 + e) ** 2) * (
+        5 + 6 * G * (1 + e)) / (16 - 7 * (1 - e))
+    N = (96 * nu * (1 - e) / (25 * G * (1 + e)) * (5 + 6 * G * (1 + e)) / (16 + 3 * (1 - e))
+         * (20 * nu * H * (5 + 3 * G * (2 * e - 1) * (1 + e) ** 2) / (48 - 21 * (1 - e))
+            - e * (1 + e) * G * (1 + nu * H)))
+    eps = eps_ref(e, mu)
+    f1 = 4 * nu * G * F
+    f2 = 8 * J * nu * G / (5 * math.sqrt(math.pi))
+    f3 = 12 / math.sqrt(math.pi) * (1 - eps ** 2) * nu * G
+    f4 = 4 * M * nu * G / math.sqrt(math.pi)
+    f5 = 25 * math.sqrt(math.pi) * N / (128 * nu)
+    f0 = math.sqrt(2 * J / (15 * (1 - eps ** 2))) * (26 * (1 - eps) / 15 * max(nu - 0.49, 0) / (nu_f - nu) + 1) ** 1.5
+    return dict(g0=g, G=G, F=F, J=J, M=M, N=N, f0=f0, f1=f1, f2=f2, f3=f3, f4=f4, f5=f5, eps=eps)
+
+
+def module(nu, e, mu=0.45):
+    eps = c.epsilon(e, mu)
+    f = c.functions(nu, e, eps)
+    return {**{k: float(np.asarray(v)) for k, v in f.items()}, "g0": float(c.g0(nu)), "G": float(c.G(nu)),
+            "F": float(c.F(nu, e)), "J": float(c.J(nu, e)), "M": float(c.M(nu, e)), "N": float(c.N(nu, e)),
+            "eps": eps}
+
+
+@pytest.mark.parametrize("en", [0.5, 0.6, 0.7])
+@pytest.mark.parametrize("nu", [0.05, 0.2, 0.35, 0.4, 0.45, 0.49, 0.5, 0.55, 0.58])
+def test_every_function_equals_its_transcription(en, nu):
+    ref, got = table1(nu, en), module(nu, en)
+    for k, v in ref.items():
+        # the same closed forms in double precision: agreement to rounding (1e-11 relative leaves
+        # room for the order of operations near ν_c, where g0 ~ 1/(ν_c − ν))
+        assert got[k] == pytest.approx(v, rel=1e-11, abs=1e-14), (k, nu, en)
+
+
+@settings(max_examples=200, deadline=None)
+@given(nu=st.floats(0.01, 0.585), en=st.floats(0.2, 0.99))
+def test_transcription_everywhere(nu, en):
+    ref, got = table1(nu, en), module(nu, en)
+    for k in ("f0", "f1", "f2", "f3", "f4", "f5"):
+        assert got[k] == pytest.approx(ref[k], rel=1e-10, abs=1e-13), k
+
+
+CHECK = {  # e_n = 0.7, ε = 0.52501 (ekt_equations.md), strings to keep the printed digits
+    "0.30": dict(g0="2.4781", f1="1.0583", f2="0.30494", f3="1.0938", f4="1.1494", f5="1.1549", f0="0.52801"),
+    "0.50": dict(g0="10.494", f1="9.4196", f2="2.4175", f3="12.866", f4="7.458", f5="6.3213", f0="0.47227"),
+    "0.55": dict(g0="34.161", f1="35.684", f2="9.1688", f3="50.677", f4="27.396", f5="28.668", f0="0.81992"),
+}
+
+
+@pytest.mark.parametrize("nu", sorted(CHECK))
+def test_check_values_to_half_their_last_printed_digit(nu):
+    got = module(float(nu), 0.7)
+    assert got["eps"] == pytest.approx(0.52501, abs=5e-6)
+    for k, printed in CHECK[nu].items():
+        half = 0.5 * 10.0 ** Decimal(printed).as_tuple().exponent  # half a unit of the last digit
+        assert abs(got[k] - float(printed)) <= half + 1e-12, (k, got[k], printed)
+
+
+def test_a_four_percent_change_of_one_J_coefficient_is_caught():
+    """Negative control: the transcription with 5 → 5.2 in J's first bracket differs from the
+    module by far more than the tolerance above."""
+    nu, e = 0.5, 0.7
+    g = g0_ref(nu)
+    G = nu * g
+    J_bad = (1 + e) / 2 + (math.pi / 32) * (5.2 + 2 * (1 + e) * (3 * e - 1) * G) * (5 + 4 * (1 + e) * G) / (
+        (24 - 6 * (1 - e) ** 2 - 5 * (1 - e ** 2)) * G ** 2)
+    assert abs(J_bad / float(c.J(nu, e)) - 1) > 1e-5

@@ -117,3 +117,42 @@ def test_a_four_percent_change_of_one_J_coefficient_is_caught():
     J_bad = (1 + e) / 2 + (math.pi / 32) * (5.2 + 2 * (1 + e) * (3 * e - 1) * G) * (5 + 4 * (1 + e) * G) / (
         (24 - 6 * (1 - e) ** 2 - 5 * (1 - e ** 2)) * G ** 2)
     assert abs(J_bad / float(c.J(nu, e)) - 1) > 1e-5
+
+
+# ------------------------------------------------------------------ properties
+@settings(max_examples=60, deadline=None)
+@given(en=st.floats(0.2, 0.99), mu=st.floats(0.0, 1.0))
+def test_f0_is_continuous_at_the_switch(en, mu):
+    """f0's bracket switches on at ν = 0.49 (max(ν − 0.49, 0)): no jump there."""
+    eps = c.epsilon(en, mu)
+    lo, hi = (float(c.f0(0.49 + d, en, eps)) for d in (-1e-9, 1e-9))
+    assert hi == pytest.approx(lo, rel=1e-7)
+
+
+@pytest.mark.parametrize("en,onset", [(0.5, 0.469), (0.6, 0.529)])
+def test_f5_turns_negative_in_the_dense_core(en, onset):
+    """The ν′ term of eq. 24 changes sign: f5 < 0 above ν ≈ 0.469 (e_n 0.5) and ≈ 0.529 (0.6),
+    because N's bracket 20νH[…]/(48 − 21(1 − e)) − e(1 + e)G(1 + νH) turns negative (measured on
+    a 0.0001 grid; the transcription above gives the same); never for e_n 0.7 below ν_c."""
+    nu = np.linspace(0.30, 0.585, 2851)
+    f5 = np.asarray(c.f5(nu, en))
+    assert np.all(f5[nu < onset - 0.002] > 0) and np.all(f5[nu > onset + 0.002] < 0)
+    assert np.all(np.asarray(c.f5(nu, 0.7)) > 0)
+
+
+@pytest.mark.parametrize("name,power", [("f1", 1), ("f2", 1), ("f3", 1), ("f4", 1), ("f5", 2)])
+def test_singular_rates_at_nu_c(name, power):
+    """As ν → ν_c, g0 ~ 2/(ν_c − ν) (eq. 26), so G, f1 = 4νGF, f2 ∝ JG, f3 ∝ G and f4 ∝ MG grow as
+    (ν_c − ν)^−1 (J, F, M tend to constants), while f5 ∝ N/ν with N ∝ G H grows as (ν_c − ν)^−2
+    (H = 1/ν + g0′/g0 ~ 1/(ν_c − ν)). Log-log slope between 1e-5 and 1e-6 from ν_c."""
+    eps = c.epsilon(0.7, 0.45)
+    v = [float(np.asarray(c.functions(NU_C - d, 0.7, eps)[name])) for d in (1e-5, 1e-6)]
+    assert math.log10(v[1] / v[0]) == pytest.approx(power, abs=0.01)
+
+
+@settings(max_examples=60, deadline=None)
+@given(nu=st.floats(0.05, 0.58))
+def test_no_dissipation_without_inelasticity(nu):
+    """ε → 1 ⇒ f3 = (12/√π)(1 − ε²)νG → 0 (elastic, frictionless collisions dissipate nothing)."""
+    assert float(c.f3(nu, 1.0)) == 0.0
+    assert float(c.f3(nu, 1.0 - 1e-8)) == pytest.approx(12 / math.sqrt(math.pi) * 2e-8 * nu * float(c.G(nu)), rel=1e-6)

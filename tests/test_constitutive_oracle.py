@@ -156,3 +156,56 @@ def test_no_dissipation_without_inelasticity(nu):
     """ε → 1 ⇒ f3 = (12/√π)(1 − ε²)νG → 0 (elastic, frictionless collisions dissipate nothing)."""
     assert float(c.f3(nu, 1.0)) == 0.0
     assert float(c.f3(nu, 1.0 - 1e-8)) == pytest.approx(12 / math.sqrt(math.pi) * 2e-8 * nu * float(c.G(nu)), rel=1e-6)
+
+
+@pytest.mark.parametrize("nu_c", [0.59, 0.62])
+@pytest.mark.parametrize("nu", [0.3, 0.45, 0.57])
+def test_each_public_function_with_another_nu_c(nu, nu_c):
+    """Every public function takes ν_c and passes it on (a ν_c dropped somewhere would give
+    the default's value): against the transcription at ν_c = 0.62 as at 0.59."""
+    e, mu = 0.6, 0.45
+    eps = c.epsilon(e, mu)
+    ref = table1(nu, e, mu, nu_c=nu_c)
+    got = {"g0": c.g0(nu, nu_c), "G": c.G(nu, nu_c), "F": c.F(nu, e, nu_c), "J": c.J(nu, e, nu_c),
+           "M": c.M(nu, e, nu_c), "N": c.N(nu, e, nu_c), "f0": c.f0(nu, e, eps, nu_c), "f1": c.f1(nu, e, nu_c),
+           "f2": c.f2(nu, e, nu_c), "f3": c.f3(nu, eps, nu_c), "f4": c.f4(nu, e, nu_c), "f5": c.f5(nu, e, nu_c)}
+    for k, v in got.items():
+        assert float(v) == pytest.approx(ref[k], rel=1e-11), k
+    assert float(c.dg0(nu, nu_c)) == pytest.approx(dg0_ref(nu, nu_c), rel=1e-11)
+    g = g0_ref(nu, nu_c)
+    assert float(c.H(nu, nu_c)) == pytest.approx(1 / nu + dg0_ref(nu, nu_c) / g, rel=1e-11)
+    assert float(c.f1_nu(nu, e, nu_c)) == pytest.approx(1 + 2 * (1 + e) * (2 * nu * g + nu ** 2 * dg0_ref(nu, nu_c)),
+                                                        rel=1e-11)
+    f = c.functions(nu, e, eps, nu_c)
+    assert float(f["f2"]) == pytest.approx(ref["f2"], rel=1e-11)
+
+
+def test_the_ranges_are_exactly_as_stated():
+    """The checks' boundaries (the message states them: an open or closed end matters)."""
+    for ok in (0.4 + 1e-9, 0.999):
+        c.check_nu(0.1, ok)
+    for bad in (0.4, 1.0, 1.5):
+        with pytest.raises(ValueError, match="nu_c must satisfy 0.4 < nu_c < 1"):
+            c.check_nu(0.1, bad)
+    with pytest.raises(ValueError, match=r"nu must satisfy 0 < nu < nu_c=0.59; got 0.6"):
+        c.check_nu(np.array([0.2, 0.6]))
+    with pytest.raises(ValueError, match=r"got 0.7"):
+        c.check_nu(0.7)
+    assert c.check_nu([0.2, 0.3]).dtype == float and c.check_nu(np.array([1, 0], dtype=object)[:1] * 0.1).dtype == float
+    c.check_eps(1.0)
+    c.check_eps(-1.0 + 1e-9)
+    for bad in (-1.0, -1.5, 1.0 + 1e-9):
+        with pytest.raises(ValueError):
+            c.check_eps(bad)
+    c.check_mu(10.0)
+    for bad in (-1e-9, 10.0 + 1e-9, 10.5):
+        with pytest.raises(ValueError):
+            c.check_mu(bad)
+    with pytest.raises(ValueError, match=r"f0 needs eps < 1 \(eps = 1 means no dissipation"):
+        c.f0(0.5, 0.7, 1.0)
+    with pytest.raises(ValueError):
+        c.f0(0.5, 0.7, 1.5)
+    c.f0(0.5, 0.7, 0.5, nu_f=0.999)
+    for bad in (1.0, 1.5):
+        with pytest.raises(ValueError):
+            c.f0(0.5, 0.7, 0.5, nu_f=bad)

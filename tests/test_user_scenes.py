@@ -123,3 +123,13 @@ def test_a_user_scene_round_trip_with_the_real_engine(tmp_path):
     assert "en0.8-th25" in html[first:html.index("<h2 id='s1'>")]
     claims = json.loads((out / "claims.json").read_text())
     assert all("en0.8-th25" not in c["evidence"] for c in claims)
+
+
+def test_the_runs_core_values_name_their_estimator():
+    from harness.dem.lifecycle import RunResult, slab_labelled
+
+    core = slab_labelled({"u_b": 1.09, "T_core": 0.0977})
+    assert core["u_b"] == core["slab_u_b"] == 1.09 and core["slab_T_core"] == 0.0977  # added, not renamed
+    assert core["estimator"].startswith("slab")
+    assert RunResult("ok", "x", core=core).to_dict()["core"]["slab_u_b"] == 1.09
+    assert slab_labelled({}) == {}

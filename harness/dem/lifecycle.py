@@ -92,6 +92,22 @@ class RunResult:
 _clean = json_clean
 
 
+#: What the run's ``core`` values are: the stopping rule's slab estimates, not the CG profiles'.
+SLAB_ESTIMATOR = ("slab: time mean of per-snapshot 1 d slab values (harness.dem.profiles), the stopping rule's "
+                  "estimate; the report's CG values at w = 1 d carry the plain names there")
+
+
+def slab_labelled(core: dict) -> dict:
+    """``core`` with each value also under a ``slab_`` name and the estimator stated (keys are
+    added, none renamed: the run's JSON is a contract)."""
+    if not core:
+        return {}
+    out = dict(core)
+    out.update({f"slab_{k}": v for k, v in core.items() if not k.startswith("slab_") and k != "estimator"})
+    out["estimator"] = SLAB_ESTIMATOR
+    return out
+
+
 #: The run's effective scene (`Scenario.to_dict`), written when it starts: what a partial
 #: average of a run still going (`harness.dem.chunks`) is coarse-grained with.
 SCENE_FILE = "scene.json"
@@ -742,7 +758,7 @@ class _Run:
         res = RunResult(status=status, result_dir=str(self.dir), steps=int(st["steps"]),
                         wall_s=float(st["wall_s"]), steps_per_s=st["steps"] / st["wall_s"] if st["wall_s"] else 0.0,
                         t_steady=st.get("t_steady"), t_averaged=t_avg, message=message, scenario=self.sc.id,
-                        fidelity=self.fid.name, failure=failure, n_snapshots=n_snap, core=st.get("core", {}),
+                        fidelity=self.fid.name, failure=failure, n_snapshots=n_snap, core=slab_labelled(st.get("core", {})),
                         layering=self.last_layering(st), converged=st.get("converged"))
         prov = {
             "scenario": self.sc.id,
@@ -763,7 +779,7 @@ class _Run:
             "t_tilt": st.get("t_tilt"),
             "t_steady": st.get("t_steady"), "t_averaged": t_avg,
             "steady_state": st.get("verdict"),
-            "core": st.get("core"),
+            "core": slab_labelled(st.get("core") or {}),
             "layering": st.get("order", []), "t_ordered": st.get("t_ordered"),
             "segments": self.segments_with_threads(st), "resumes": st.get("resumes", 0), "avg_restarts": st.get("avg_restarts", []),
             "avg_window": st.get("avg_window"), "segment_retries": st.get("retries", []),

@@ -67,8 +67,8 @@ def test_sharp_values_equal_the_exact_ones_at_every_width(w):
     mean = {k: np.mean([e[k] for e in exact]) for k in exact[0]}
     assert b["s_b"] == pytest.approx(mean["base_drag"], rel=1e-12)
     assert b["szz_b"] == pytest.approx(mean["base_load"], rel=1e-12)
-    assert b["Q_b"] == pytest.approx(mean["base_fluct_power"], rel=1e-12)
-    assert b["u_b"] == pytest.approx(mean["base_slip_power"] / mean["base_drag"], rel=1e-12)
+    assert b["Q_b_base"] == pytest.approx(mean["base_fluct_power"], rel=1e-12)
+    assert b["u_b_work"] == pytest.approx(mean["base_slip_power"] / mean["base_drag"], rel=1e-12)
     # slip work − base dissipation = Q_b (eq. 40's structure), exactly in the means
     assert b["energy_balance_residual"] == pytest.approx(0.0, abs=1e-12)
     # the kernel field at z_b is not the sharp value: at w = 1 the CG's s(z_b) misses base force
@@ -81,7 +81,19 @@ def test_an_entry_without_base_powers_says_so():
     p = pd.DataFrame({"z": [0.0, 1.0, 2.0], "nu": [0.1, 0.5, 0.1], "vx": [0.0, 1.0, 2.0]})
     p.attrs.update(base_drag=1.0, base_drag_se=0.1, base_power=0.5, base_power_se=0.05)
     b = base_values({"w1": p}, theta_deg=26.0)
-    assert math.isnan(b["u_b"]) and "not measured" in b["u_b_source"]
+    assert math.isnan(b["u_b"]) and math.isnan(b["u_b_work"]) and "not measured" in b["u_b_source"]
+
+
+def test_the_handoff_takes_the_smallest_width_with_the_last_halvings_change_as_error():
+    z = np.linspace(0.0, 5.0, 51)
+    prof = {name: pd.DataFrame({"z": z, "nu": 0.5 + 0 * z, "vx": v + 0 * z, "vx_se": 0.01 + 0 * z,
+                                "Qz": q + 0 * z, "T": 0.3 + 0 * z})
+            for name, v, q in (("w1", 1.7, 1.0), ("w025", 1.07, 0.49), ("w01", 1.10, 0.43))}
+    prof["w1"].attrs.update(base_drag=1.0, base_drag_se=0.01)
+    b = base_values(prof, theta_deg=26.0)
+    assert b["u_b"] == pytest.approx(1.10) and b["u_b_se"] == pytest.approx(math.hypot(0.03, 0.01))
+    assert b["Q_b"] == pytest.approx(0.43) and b["Q_b_se"] == pytest.approx(0.06)
+    assert b["u_b_source"].startswith("sharp")
 
 
 def _committed_paper():

@@ -295,16 +295,19 @@ def base_handoff(results: dict[str, Any], out_dir: Path) -> tuple[str, str]:
             "variant <code>--psi printed</code>).</p>" + report.table_html(frows, _cols(frows, ("n_base", "tile"))))
     if not rows:
         return title, text + _missing("sharp-interface base values (no DEM profiles in this sweep)")
-    text += ("<p>Base values in the sharp-interface sense (Weinhart et al. 2012): kernel-free sums over the base "
-             "contacts. s_b = basal drag (against s_b_momentum = sin θ × the flowing weight per area); slip work = "
-             "−Σ F_x v_x / A; u_b = slip work / s_b; D_b = −Σ F·v / A; Q_b = Σ (F_y v_y + F_z v_z) / A = slip work − "
-             "D_b. Entries coarse-grained before the slip and fluctuation powers were recorded have s_b and D_b "
-             "only (u_b_source says so); there the DEM-base solves fall back to the w = 1 values at z = 1.5 d "
-             "(<code>*_cg_w1</code>), which the width changes two- to threefold (compare <code>*_cg_w01</code>). "
-             "The paper's Fig. 8 values (e_n 0.7, 26°) are shown beside: its negative Q_b is the sign of the "
-             "sharp definition (the base takes fluctuation energy), which no kernel value at z_b reproduces.</p>"
-             + report.table_html(rows, _cols(rows, ("scenario", "s_b", "s_b_momentum", "D_b", "slip_work", "u_b",
-                                                    "Q_b", "u_b_source", "paper_u_b", "paper_Q_b"))))
+    text += ("<p>Base values in the sharp-interface sense (Weinhart et al. 2012). At the base contacts, "
+             "kernel-free sums: s_b = basal drag (against s_b_momentum = sin θ × the flowing weight per area); slip "
+             "work = −Σ F_x v_x / A and u_b_work = slip work / s_b (the drag-weighted slip velocity); D_b = −Σ F·v / A; "
+             "Q_b_base = Σ (F_y v_y + F_z v_z) / A = slip work − D_b (the fluctuation energy the contacts give the "
+             "flow). Handed to EKT at z_b = 1.5 d: u_b, Q_b, T_b, the fields at z_b as w → 0 (w = 0.1 d, the change "
+             "from 0.25 d added to the error); the kernel values at each width are beside (<code>*_cg_w1</code> … "
+             "<code>*_cg_w01</code>); first_layer_loss = Q_b_base − Q_b is what the collisions between the contacts "
+             "and z_b take. Entries exported before the width ladder and the contact powers have s_b and D_b only "
+             "(u_b_source says so); their DEM-base solves still take the w = 1 values at z_b. The paper's Fig. 8 "
+             "values (e_n 0.7, 26°) are shown beside; docs/base_handoff.md discusses which definition they used.</p>"
+             + report.table_html(rows, _cols(rows, ("scenario", "s_b", "s_b_momentum", "D_b", "slip_work", "u_b_work",
+                                                    "Q_b_base", "u_b", "Q_b", "T_b", "first_layer_loss", "u_b_source",
+                                                    "paper_u_b", "paper_Q_b"))))
     return title, text
 
 

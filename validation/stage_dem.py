@@ -93,7 +93,7 @@ def dem_numbers(profiles: dict[str, pd.DataFrame], theta_deg: float | None = Non
 
         b = sharp(profiles, theta_deg, Z_B)
         out["base_sharp"] = b
-        for k in ("u_b", "Q_b", "s_b", "szz_b", "D_b", "slip_work"):
+        for k in ("u_b", "Q_b", "T_b", "s_b", "szz_b", "D_b", "slip_work", "u_b_work", "Q_b_base"):
             out[f"{k}_sharp"], out[f"{k}_sharp_se"] = b.get(k, float("nan")), b.get(f"{k}_se", float("nan"))
     return out
 

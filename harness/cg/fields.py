@@ -228,9 +228,10 @@ def boundary_work(snap: Snapshot) -> dict[str, float]:
       slip work s_b u_b of a sharp interface with u_b = base_slip_power / base_drag (the slip
       velocity weighted by the base's drag, the only one whose product with s_b is that work);
     - ``base_fluct_power`` = sum (F_y v_y + F_z v_z) = base_slip_power - base_power: the
-      fluctuation energy the base contacts give the flow, Q_b of the sharp interface (negative:
-      the base takes energy). Slip work - base dissipation = Q_b then holds by construction, as in
-      Richman's eq. 40, and each term is a measurement, not a kernel value at z_b.
+      fluctuation energy the base contacts give the flow at the contacts (its sign is a
+      measurement: a bumpy base can agitate the flow or take its agitation). Slip work - base
+      dissipation = this then holds by construction, as in Richman's eq. 40, and each term is a
+      measurement, not a kernel value at z_b.
 
     NaN without contact data."""
     if not snap.has_contacts:

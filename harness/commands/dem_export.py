@@ -13,9 +13,10 @@ def register(sub) -> None:
         help="export finished DEM runs (records, energy, last checkpoint, CG profiles) into validation/results",
         description="Export each finished DEM run RUN_DIR (<root>/<engine>/<scenario>/<fidelity>/ of `harness run`) "
         "to DEST/dem_<fidelity>/<engine>/<scenario>/: provenance.json, status.json, verdicts.json, energy.csv, the "
-        "run's last checkpoint, and the coarse-grained profiles at w = 1 d (with and without the eq. 17 correction) "
-        "and w = 0.1 d with block-averaging standard errors (profiles_w1.csv, profiles_w1_raw.csv, "
-        "profiles_w01.csv), never the snapshot series; manifest.json (sha256 of every file) is written last and "
+        "run's last checkpoint, and the coarse-grained profiles at w = 1 d (with and without the eq. 17 correction), "
+        "0.5, 0.25 and 0.1 d with block-averaging standard errors (profiles_w1.csv, profiles_w1_raw.csv, "
+        "profiles_w05.csv, profiles_w025.csv, profiles_w01.csv) and the base-contact scalars (cg_attrs.json), "
+        "never the snapshot series; manifest.json (sha256 of every file) is written last and "
         "the entry replaces an older one in one rename. `harness validate` reads these entries as cached DEM "
         "stages without starting an engine. Units d = rho_p = g = 1.",
     )

@@ -662,6 +662,10 @@ def catalog(results_root: str | Path = RESULTS_DIR) -> dict[str, Any]:
                          "n_snapshots": st.get("n_snapshots"), "steps": st.get("steps"), "wall_s": st.get("wall_s"),
                          "nu_core": core.get("nu_core"), "T_core": core.get("T_core") if t_ok else None,
                          "u_core": core.get("u_core"),
+                         # the same stopping-rule values under names that say their estimator (the
+                         # plain names are kept: the table's columns are a contract)
+                         "slab_nu_core": core.get("nu_core"), "slab_T_core": core.get("T_core") if t_ok else None,
+                         "slab_u_core": core.get("u_core"), "slab_u_b": core.get("u_b"),
                          "max_core_relse": core.get("max_core_relse") if t_ok else None, "psi_z": layer.get("psi"),
                          "t_ordered": layer.get("t_ordered"), **_cg_core(e), "cg_code": e.cg_code,
                          "cg_current": e.cg_code == today if e.cg_code else None,

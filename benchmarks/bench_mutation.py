@@ -45,7 +45,7 @@ def run_group(module: str, tests: list[str], children: int, work: Path, mutmut: 
         fh.write("\n[tool.mutmut]\n"
                  f"paths_to_mutate = [{json.dumps(module)}]\n"
                  f"tests_dir = {json.dumps(tests)}\n"
-                 'pytest_add_cli_args = ["-p", "no:cacheprovider", "-q", "-x"]\n'
+                 'pytest_add_cli_args = ["-p", "no:cacheprovider", "-q", "-x", "-m", "not slow"]\n'
                  # the packages whole beside the mutated file (else a partial copy of a package
                  # shadows the installed one and the tests cannot import it)
                  'also_copy = ["harness", "continuum", "validation", "yade_scripts"]\n')

@@ -51,10 +51,12 @@ from typing import Any, Mapping
 
 import numpy as np
 
+from harness.dem import regions
+
 __all__ = ["base_values", "Z_B", "WIDTH_NAMES"]
 
-#: EKT's base: the top of the glued spheres (d).
-Z_B = 1.5
+#: EKT's base: the top of the glued spheres (d), `harness.dem.regions.Z_B`.
+Z_B = regions.Z_B
 #: Profile names per width (as in the committed data set) and the width in d.
 WIDTH_NAMES = {"w1": 1.0, "w05": 0.5, "w025": 0.25, "w01": 0.1}
 

@@ -21,7 +21,7 @@ w = 0.1 d the layering makes ν a density of sphere centres (up to 1.1 in a laye
 there points with ν ≥ 0.64 are excluded, and the rest are not solid fractions either, so the
 w = 0.1 ratios are shown, never fitted.
 
-Regions (as `validation.compare.region_masks` draws them): ``base``, the 3 d above z_b = 1.5 d;
+Regions (`harness.dem.regions.region_masks`): ``base``, the 3 d above z_b = 1.5 d;
 ``top``, the 3 d below the free surface h; ``core``, between.
 
 >>> import numpy as np, pandas as pd
@@ -45,6 +45,7 @@ import numpy as np
 import pandas as pd
 
 from continuum import constitutive as c
+from harness.dem import regions
 
 __all__ = ["LAWS", "pointwise", "summarize", "fit_factors", "Z_B", "REGION_DEPTH"]
 
@@ -58,9 +59,10 @@ LAWS = {
     "Q": "eq. 24: Q / (-f4 T^1/2 T' - f5 T^3/2 nu')",
     "balance": "eq. 20: (s u' - Gamma) / Q'",
 }
-#: The base's height (d) and the depth (d) of the base and top regions.
-Z_B = 1.5
-REGION_DEPTH = 3.0
+#: The base's height (d) and the depth (d) of the base and top regions: the project's one
+#: definition (`harness.dem.regions`).
+Z_B = regions.Z_B
+REGION_DEPTH = regions.LAYER
 #: Solid fractions where the laws are evaluated: away from dilute gas and from ν_c's singularity.
 NU_MIN, NU_GAP = 0.05, 0.005
 #: Above this, a w = 0.1 d "solid fraction" is a density of centres (layering), not a solid fraction.
@@ -73,16 +75,6 @@ def _col(p: pd.DataFrame, name: str) -> np.ndarray:
 
 def _se(p: pd.DataFrame, name: str) -> np.ndarray:
     return _col(p, f"{name}_se") if f"{name}_se" in p else np.zeros(len(p))
-
-
-def _free_surface(z: np.ndarray, nu: np.ndarray) -> float:
-    """Where ν falls to half its core (median of ν > 0.3) value, from above: the DEM's h."""
-    dense = nu > 0.3
-    if not dense.any():
-        return float("nan")
-    half = 0.5 * float(np.median(nu[dense]))
-    above = np.nonzero(nu >= half)[0]
-    return float(z[above[-1]])
 
 
 def pointwise(profile: pd.DataFrame, en: float, mu: float, z_b: float = Z_B, w: float = 1.0,
@@ -110,11 +102,10 @@ def pointwise(profile: pd.DataFrame, en: float, mu: float, z_b: float = Z_B, w: 
         return np.sqrt(sum((a / np.where(b != 0, b, np.nan)) ** 2 for a, b in pairs))
 
     out: dict[str, Any] = {"z": z, "nu": nu, "w": np.full(len(z), w)}
-    h = _free_surface(z, np.nan_to_num(nu))
+    masks = regions.region_masks(z, z_b, regions.free_surface(z, np.nan_to_num(nu)), REGION_DEPTH)
     region = np.full(len(z), "", dtype=object)
-    region[(z >= z_b) & (z < z_b + REGION_DEPTH)] = "base"
-    region[(z >= z_b + REGION_DEPTH) & (z <= h - REGION_DEPTH)] = "core"
-    region[(z > h - REGION_DEPTH) & (z <= h)] = "top"
+    for name, m in masks.items():
+        region[m] = name
     out["region"] = region
     sqT = np.sqrt(np.where(ok, T, np.nan))
     with np.errstate(divide="ignore", invalid="ignore"):

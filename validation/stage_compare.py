@@ -114,10 +114,9 @@ def se_factors(entry_dir: Path) -> dict[str, float]:
     """Per core quantity (nu_core, u_core, T_core, and u_b from the slab at z_b), the ratio of
     the slowly-wandering-mean error (`harness.time_mean.wandering_mean_error`) to the blocking
     error (`harness.time_mean.blocking`) of the window's slab series (``slab_series.npz``: per
-    snapshot, 1 d slabs; the core = the slabs between 3 d above z_b and 3 d below the mean
-    centre-of-mass height's surface). The CG standard errors come from the same blocking of the
+    snapshot, 1 d slabs; the core = `harness.dem.regions.core_mask` of the mean ν). The CG standard errors come from the same blocking of the
     same snapshots, so this factor carries the correction over to them. {} without a series."""
-    from harness.dem.regions import Z_B
+    from harness.dem.regions import Z_B, core_mask, free_surface
     from harness.time_mean import blocking, wandering_mean_error
 
     f = Path(entry_dir) / "slab_series.npz"
@@ -125,10 +124,7 @@ def se_factors(entry_dir: Path) -> dict[str, float]:
         return {}
     d = np.load(f)
     z = d["z"]
-    nu_mean = d["nu"].mean(axis=0)
-    dense = nu_mean > 0.5 * float(np.max(nu_mean))
-    top = float(z[dense].max()) if dense.any() else float(z[-1])
-    core = (z > Z_B + 3.0) & (z < top - 3.0)
+    core = core_mask(z, free_surface(z, d["nu"].mean(axis=0)))
     out: dict[str, float] = {}
     series = {"nu_core": d["nu"][:, core].mean(axis=1), "u_core": d["u"][:, core].mean(axis=1),
               "T_core": d["T"][:, core].mean(axis=1), "u_b": d["u"][:, int(np.argmin(np.abs(z - Z_B)))]}

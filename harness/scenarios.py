@@ -62,6 +62,11 @@ _SIDEWALL_KEYS = {"mu_wall", "mu_w_effective"}
 _OUTPUT_KEYS = {"stresses"}
 
 
+#: The scene fields that change what a DEM engine simulates: not the id or description, not the
+#: continuum-only ``edge_gap`` (the printed-ψ variant) and ``mu_w_effective``, not the output switch.
+DEM_FIELDS = ("en", "theta", "mu", "kn", "lx", "ly", "lz", "n_flowing", "n_base", "sidewalls", "mu_wall", "seed")
+
+
 @dataclass(frozen=True)
 class Scenario:
     """One DEM chute-flow case (units d = ρ_p = g = 1).
@@ -90,7 +95,7 @@ class Scenario:
     ly: float = 10.0
     lz: float = 60.0
     n_flowing: int = 3500
-    n_base: int = 180
+    n_base: int = 130
     edge_gap: float = 0.4
     sidewalls: bool = False
     mu_wall: float = 0.35
@@ -225,6 +230,29 @@ class Scenario:
         d = asdict(self)
         d.pop("source")
         return d
+
+    def dem_mismatch(self, ran: dict[str, Any]) -> list[str]:
+        """Where the scene a DEM run simulated (``ran``: its provenance's ``effective_scenario``)
+        differs from this one, as ``"field: ran vs this"`` over `DEM_FIELDS` (``mu_wall`` only
+        between sidewalls). Empty: the run is a run of this scene. Compare a scene as a fidelity
+        level runs it (`harness.dem.fidelity.Fidelity.apply`) with a run at that level.
+
+        >>> a = Scenario(id="a", en=0.7, theta=26.0, n_base=130)
+        >>> a.dem_mismatch({**a.to_dict(), "id": "b", "description": "x", "edge_gap": 0.2})
+        []
+        >>> a.dem_mismatch({**a.to_dict(), "n_base": 180})
+        ['n_base: 180 vs 130']
+        """
+        out = []
+        for k in DEM_FIELDS:
+            if k == "mu_wall" and not self.sidewalls:
+                continue
+            mine, theirs = getattr(self, k), ran.get(k)
+            same = (theirs is not None and (math.isclose(float(theirs), float(mine), rel_tol=1e-9, abs_tol=1e-12)
+                    if isinstance(mine, float) else theirs == mine))
+            if not same:
+                out.append(f"{k}: {theirs!r} vs {mine!r}")
+        return out
 
     def digest(self) -> str:
         """sha256 of the canonical JSON of the physical content (id, description excluded)."""

@@ -88,7 +88,9 @@ def test_mean_edge_gap_of_a_square_lattice():
 def _all_scenes():
     from pathlib import Path
 
-    return load_all() + [load(p) for p in sorted(Path("validation/scenarios/variants").glob("*.toml"))]
+    from harness.scenarios import load_file
+
+    return load_all() + [s for p in sorted(Path("validation/scenarios/variants").glob("*.toml")) for s in load_file(p)]
 
 
 def test_the_measured_table_lists_every_base_and_matches_a_fresh_generation():
@@ -111,15 +113,21 @@ def test_the_largest_base_in_the_table_matches_a_fresh_generation():
             assert base_layer.table_row(base_layer.generate(sc))["xy_sha256"] == table[base_layer.key(sc)]["xy_sha256"]
 
 
-@pytest.mark.parametrize("sid", ["en0.7-th26", "en0.5-th24-walls10x22"])
-def test_ekt_uses_the_scenes_own_base(sid):
-    sc = next(s for s in load_all() if s.id == sid)
+@pytest.mark.parametrize("sid, paper_gap", [("en0.7-th26", True), ("en0.7-th26-base180", False),
+                                             ("en0.5-th24-walls10x22", False)])
+def test_ekt_uses_the_scenes_own_base(sid, paper_gap):
+    from harness.scenarios import get
+
+    sc = get(sid)
     gap = base_layer.measured_gap(sc)
     m = sc.model()
     assert m.psi == pytest.approx(math.asin((1 + gap) / 2), rel=1e-12)
-    # the printed ψ is a named variant; the 180-sphere layer is much smoother than the paper's
+    # the printed ψ is a named variant
     assert sc.model(psi="printed").psi == pytest.approx(math.asin(0.7), rel=1e-12)
-    assert gap < 0.3 and m.psi < sc.model(psi="printed").psi - 0.05
+    if paper_gap:  # the matrix's 130 spheres: the paper's 0.4 d within a tenth of a gap
+        assert gap == pytest.approx(0.4, abs=0.05) and m.psi == pytest.approx(math.asin(0.7), abs=0.02)
+    else:  # 180 on 20 x 10 d, 196 on 10 x 22 d: much smoother than the paper's
+        assert gap < 0.3 and m.psi < sc.model(psi="printed").psi - 0.05
 
 
 def test_psi_source_is_checked():

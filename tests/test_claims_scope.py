@@ -70,12 +70,12 @@ def test_a_scene_beyond_the_paper_changes_no_verdict():
 def test_a_scene_variant_with_a_paper_cases_parameters_does_not_stand_in_for_it():
     res = _paper_results()
     before = _verdicts(res)
-    res["variant_scenes"] = {"en0.7-th26-base130": {
-        "scenario": {"id": "en0.7-th26-base130", "en": 0.7, "theta": 26.0, "sidewalls": False},
+    res["variant_scenes"] = {"en0.7-th26-base180": {
+        "scenario": {"id": "en0.7-th26-base180", "en": 0.7, "theta": 26.0, "sidewalls": False},
         "routes": {"bvp": {"status": "ok"}, "mu_i": {"status": "ok"}},
         "errors": {"bvp": _regs(0.01), "mu_i": _regs(0.5)}, "dem": {"status": "ordered", "profile": {"z": [0]}}}}
     assert _verdicts(res) == before
-    assert "en0.7-th26-base130" in {r["id"]: r for r in claims.claims_table(res)}["6"]["beyond"]
+    assert "en0.7-th26-base180" in {r["id"]: r for r in claims.claims_table(res)}["6"]["beyond"]
 
 
 @pytest.mark.parametrize("keep", [0, 3, 8])

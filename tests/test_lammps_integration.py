@@ -107,7 +107,9 @@ def test_smoke_chute_flows_and_snapshots_coarse_grain(smoke_run):
     n = s.n_flowing
     weight = n * math.pi / 6 * math.cos(math.radians(26.0)) / (s.box[0] * s.box[1])
     z = np.linspace(0, s.box[2], 400)
-    szz = coarse_grain_snapshot(s, CGSpec(w=0.5), z)["szz"]
+    # averaged over the window's snapshots: one snapshot of this short, still accelerating flow
+    # is off by up to 30 % (measured: 4.2, 10.7, 6.0 against 8.2 over the last three)
+    szz = np.mean([coarse_grain_snapshot(load_snapshot(p), CGSpec(w=0.5), z)["szz"] for p in snaps], axis=0)
     assert np.max(szz) == pytest.approx(weight, rel=0.25)
 
 
@@ -262,7 +264,7 @@ def test_harness_run_prints_its_predicted_cost_first(tmp_path, capsys):
     err = capsys.readouterr().err
     assert rc == 1 and "timeout" in err  # stopped before its first segment
     first = err.splitlines()[0]
-    assert first.startswith("[en0.7-th26/paper] predicted ") and "steps of 3680 spheres" in first
+    assert first.startswith("[en0.7-th26/paper] predicted ") and "steps of 3630 spheres" in first
 
 
 @lammps
@@ -397,8 +399,8 @@ def test_a_finish_request_waits_for_the_steady_test_then_ends_the_averaging(tmp_
 def test_an_averaging_window_that_drifts_restarts_once_then_is_reported(tmp_path, monkeypatch):
     """The averaging window is tested as a whole before a run ends (`steady.window_verdict`): the
     first drifting window starts the averaging again, a second one ends the run with the verdict in
-    its message and provenance. The smoke flow of en0.7-th26 still accelerates strongly (its committed
-    smoke entry: KE +45 % over 3 (d/g)^1/2, against the smoke tolerance of 10 %), so both windows
+    its message and provenance. The smoke flow of en0.7-th26-base180 (the 180-sphere base) still accelerates strongly (its
+    committed smoke entry: KE +45 % over 3 (d/g)^1/2, against the smoke tolerance of 10 %), so both windows
     drift; the flow phase's steady test is taken as passed, as in the test above, since the claim is
     the lifecycle's handling of a drifting window. Windows of 4 (d/g)^1/2 hold 40 energy samples,
     enough for the test's 8 blocks."""
@@ -409,7 +411,7 @@ def test_an_averaging_window_that_drifts_restarts_once_then_is_reported(tmp_path
     real = steady.steady_verdict
     monkeypatch.setattr(steady, "steady_verdict", lambda *a, **k: replace(real(*a, **k), steady=True))
     fid = fid_mod.get("smoke").with_(avg_t_min=4.0, avg_t_max=4.0, segment_t=2.0)
-    r = run_scenario("en0.7-th26", fid, root=tmp_path, resume=False, engine=LammpsEngine(), progress=False)
+    r = run_scenario("en0.7-th26-base180", fid, root=tmp_path, resume=False, engine=LammpsEngine(), progress=False)
     assert r.status == "ok", r.message
     prov = json.loads((Path(r.result_dir) / "provenance.json").read_text())
     (restart,) = prov["avg_restarts"]

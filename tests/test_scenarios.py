@@ -233,8 +233,15 @@ def test_cli_reports_invalid_file(tmp_path, capsys):
 def test_matrix_expands_to_the_same_scenarios_as_the_single_files():
     scs = {s.id: s for s in sc_mod.load_all()}
     assert set(scs) == set(PRE_MATRIX_DIGESTS)
-    changed = [k for k, d in PRE_MATRIX_DIGESTS.items() if scs[k].digest() != d]
+    # the nine no-sidewall scenes moved to the paper's base (130 glued spheres, not 180); their
+    # earlier definitions are the -base180 variant family, the same physics under a new id
+    moved = {k for k, s in scs.items() if not s.sidewalls}
+    assert len(moved) == 9 and all(scs[k].n_base == 130 for k in moved)
+    changed = [k for k, d in PRE_MATRIX_DIGESTS.items()
+               if (scs[k].with_(n_base=180) if k in moved else scs[k]).digest() != d]
     assert not changed
+    kept = [k for k in moved if sc_mod.get(f"{k}-base180").with_(id=k).digest() == PRE_MATRIX_DIGESTS[k]]
+    assert sorted(kept) == sorted(moved)
     assert scs["en0.6-th28-walls"].description.startswith("e_n = 0.6, theta = 28 deg, sidewalls: 27500")
     assert scs["en0.5-th26"].source.endswith("paper_matrix.toml#en0.5-th26")
     assert sc_mod.get("en0.7-th24-walls10x22") == scs["en0.7-th24-walls10x22"]

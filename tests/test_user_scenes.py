@@ -74,8 +74,8 @@ def test_nearest_names_are_suggested():
 
 
 def test_variants_are_runnable_by_id():
-    v = scn.get("en0.7-th26-base130")
-    assert v.n_base == 130 and "/variants/" in v.source
+    v = scn.get("en0.7-th26-base180")
+    assert v.n_base == 180 and "/variants/" in v.source
     assert v.id not in {s.id for s in scn.load_all()}  # not a scene of the sweep's matrix
 
 

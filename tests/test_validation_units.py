@@ -155,10 +155,10 @@ def test_a_crystallized_dem_run_is_evidence_against_a_steady_flow_there():
     row = claims.claim_dem_range(res)
     assert row["verdict"] == "not reproduced" and "ordered" in row["evidence"]
     # a steady scene variant (another base) is named in the evidence but cannot change the verdict
-    res["variant_scenes"] = {"en0.7-th24-base130": {"dem": {"status": "ok"}, "parent": "en0.7-th24",
-                                                    "scenario": {"id": "en0.7-th24-base130", "sidewalls": False}}}
+    res["variant_scenes"] = {"en0.7-th24-base180": {"dem": {"status": "ok"}, "parent": "en0.7-th24",
+                                                    "scenario": {"id": "en0.7-th24-base180", "sidewalls": False}}}
     row = claims.claim_dem_range(res)
-    assert row["verdict"] == "not reproduced" and "en0.7-th24-base130: ok" in row["evidence"]
+    assert row["verdict"] == "not reproduced" and "en0.7-th24-base180: ok" in row["evidence"]
 
 
 # ---------------------------------------------------------------- code hash of a stage
@@ -220,8 +220,11 @@ def test_cached_continuum_result_keeps_basal_stress(tmp_path, monkeypatch):
 
 
 # ---------------------------------------------------------------- committed DEM data set
-def _fake_entry(root, fidelity, sid, nu, T, u, se=0.01, engine="lammps", wall=100.0, steps=1000, **prov_extra):
-    """A committed-format entry with flat core profiles of known values (manifest written last)."""
+def _fake_entry(root, fidelity, sid, nu, T, u, se=0.01, engine="lammps", wall=100.0, steps=1000, real_scene=False,
+                **prov_extra):
+    """A committed-format entry with flat core profiles of known values (manifest written last);
+    with ``real_scene`` its provenance records the scene ``sid`` as ``fidelity`` runs it (else
+    100 flowing spheres), so the entry passes the check that it ran the scene it is filed under."""
     import pandas as pd
 
     from validation import dem_dataset
@@ -239,7 +242,13 @@ def _fake_entry(root, fidelity, sid, nu, T, u, se=0.01, engine="lammps", wall=10
     for _, (_, _, fname) in dem_dataset.WIDTHS.items():
         df.to_csv(d / fname, index=False)
         names.append(fname)
-    prov = {"scenario": sid, "engine": engine, "effective_scenario": {"n_flowing": 100}, "steps": steps, **prov_extra}
+    eff = {"n_flowing": 100}
+    if real_scene:
+        from harness import scenarios as scn
+        from harness.dem import fidelity as fid
+
+        eff = fid.get(fidelity).apply(scn.get(sid)).to_dict()
+    prov = {"scenario": sid, "engine": engine, "effective_scenario": eff, "steps": steps, **prov_extra}
     (d / "provenance.json").write_text(json.dumps(prov))
     (d / "status.json").write_text(json.dumps({"status": "ok", "wall_s": wall, "steps": steps}))
     write_manifest(d, dem_dataset.entry_key(prov), {"cg_code": "test"}, names + ["provenance.json", "status.json"])
@@ -274,9 +283,9 @@ def test_the_data_set_table_shows_the_core_every_comparison_uses(tmp_path):
 def test_legacy_quick_entries_stay_readable():
     from validation import dem_dataset
 
-    e = dem_dataset.load_entry(dem_dataset.RESULTS_DIR, "quick", "yade", "en0.5-th26")
+    e = dem_dataset.load_entry(dem_dataset.RESULTS_DIR, "quick", "yade", "en0.5-th26-base180")
     assert e is not None and e.legacy and e.status["status"] == "ok" and not e.profiles
-    assert ("quick", "yade", "en0.5-th26") in dem_dataset.list_entries()
+    assert ("quick", "yade", "en0.5-th26-base180") in dem_dataset.list_entries()
 
 
 def test_dem_ladder_differences_from_the_paper_level(tmp_path):
@@ -461,13 +470,12 @@ def test_a_scenario_variant_with_dem_data_is_drawn_on_its_parent_scene(tmp_path)
 
     vdir = tmp_path / "variants"
     vdir.mkdir()
-    shutil.copy(dem_dataset.VARIANT_SCENARIOS / "en0.7-th24-base130.toml", vdir)
-    shutil.copy(dem_dataset.VARIANT_SCENARIOS / "en0.7-th26-base130.toml", vdir)
-    _fake_entry(tmp_path / "results", "paper", "en0.7-th24-base130", 0.57, 0.05, 3.9)
+    shutil.copy(dem_dataset.VARIANT_SCENARIOS / "base180.toml", vdir)  # a family: nine variants
+    _fake_entry(tmp_path / "results", "paper", "en0.7-th24-base180", 0.57, 0.05, 3.9, real_scene=True)
     got = dem_dataset.variant_profiles(["en0.7-th2", "en0.7-th24", "en0.7-th24-walls"], "paper", ["yade", "lammps"],
                                        tmp_path / "results", vdir)
-    assert list(got) == ["en0.7-th24-base130"]  # the 26 deg variant has no entry
-    v = got["en0.7-th24-base130"]
+    assert list(got) == ["en0.7-th24-base180"]  # the other eight variants have no entry
+    v = got["en0.7-th24-base180"]
     assert v["parent"] == "en0.7-th24" and v["engine"] == "lammps" and float(v["profile"]["nu"].max()) == 0.57
     assert dem_dataset.variant_profiles(["en0.7-th24"], "quick", ["lammps"], tmp_path / "results", vdir) == {}
 
@@ -485,23 +493,23 @@ def test_a_variant_goes_through_the_scene_stages_apart_from_the_paper_scenes(tmp
 
     vdir = tmp_path / "variants"
     vdir.mkdir()
-    shutil.copy(dem_dataset.VARIANT_SCENARIOS / "en0.7-th24-base130.toml", vdir)
+    shutil.copy(dem_dataset.VARIANT_SCENARIOS / "base180.toml", vdir)
     monkeypatch.setattr(dem_dataset, "VARIANT_SCENARIOS", vdir)
     root = tmp_path / "results"
-    _fake_entry(root, "paper", "en0.7-th24", 0.58, 0.02, 1.0)
-    _fake_entry(root, "paper", "en0.7-th24-base130", 0.57, 0.05, 3.9)
+    _fake_entry(root, "paper", "en0.7-th24", 0.58, 0.02, 1.0, real_scene=True)
+    _fake_entry(root, "paper", "en0.7-th24-base180", 0.57, 0.05, 3.9, real_scene=True)
     cfg = ValidateConfig(routes=("algebraic",), results_root=root, cache_root=tmp_path / "cache",
                          dem_root=tmp_path / "runs", existence=False, cost=False, jobs=1, log=lambda m: None)
     cache = Cache(cfg.cache_root)
     parent = pipeline._scenario(cache, scn.get("en0.7-th24"), cfg, {"lammps": {}}, True)
     scenes = {"en0.7-th24": parent, "en0.7-th26": {"scenario": {"id": "en0.7-th26"}}}
     got = pipeline._variant_scenes(cache, scenes, cfg, cache_only=False)
-    assert list(got) == ["en0.7-th24-base130"] and list(scenes) == ["en0.7-th24", "en0.7-th26"]
-    v = got["en0.7-th24-base130"]
-    # the variant's base (130 glued spheres, l = 0.41 d) is not its parent's (180, 0.17 d): EKT
+    assert list(got) == ["en0.7-th24-base180"] and list(scenes) == ["en0.7-th24", "en0.7-th26"]
+    v = got["en0.7-th24-base180"]
+    # the variant's base (180 glued spheres, l = 0.16 d) is not its parent's (130, 0.39 d): EKT
     # describes each scene's own base, so the variant's routes are its own, not its parent's
     assert v["parent"] == "en0.7-th24" and "routes_of" not in v
-    assert v["model"]["edge_gap"] > parent["model"]["edge_gap"] + 0.2
+    assert parent["model"]["edge_gap"] > v["model"]["edge_gap"] + 0.2
     assert v["routes"]["algebraic"]["status"] == parent["routes"]["algebraic"]["status"]
     # the errors are the variant's own DEM against its own routes: the fake flows differ in u
     mine, theirs = v["errors"]["algebraic"]["core"]["u"], parent["errors"]["algebraic"]["core"]["u"]
@@ -521,15 +529,15 @@ def test_a_variant_goes_through_the_scene_stages_apart_from_the_paper_scenes(tmp
                       "engine": "lammps", "status": "ok", "mu_w": 0.16, "mu_w_se": 0.01, "mu_w_szz": None,
                       "mu_w_szz_se": None, "szz_over_p": None, "KE block CV": 0.02, "h block CV": 0.004}]
     dem_rows = json.loads((out / "variant_dem.json").read_text())
-    assert [r["scene"] for r in dem_rows] == ["en0.7-th24-base130", "en0.7-th24"]
+    assert [r["scene"] for r in dem_rows] == ["en0.7-th24-base180", "en0.7-th24"]
     assert [round(r["u_core"], 6) for r in dem_rows] == [3.9, 1.0]
     err = {(r["route"], r["region"], r["field"]): r for r in json.loads((out / "variant_errors.json").read_text())}
     row = err[("algebraic", "core", "u")]
     assert row["rel_rms (variant DEM)"] == pytest.approx(mine["rel_rms"])
     assert row["rel_rms (parent DEM)"] == pytest.approx(theirs["rel_rms"])
-    assert (out / "figures" / "profiles_en0.7-th24-base130.png").exists() and "en0.7-th24-base130" in body
+    assert (out / "figures" / "profiles_en0.7-th24-base180.png").exists() and "en0.7-th24-base180" in body
     # with no entry, a variant is skipped (never simulated by validate)
-    shutil.rmtree(dem_dataset.entry_dir(root, "paper", "lammps", "en0.7-th24-base130"))
+    shutil.rmtree(dem_dataset.entry_dir(root, "paper", "lammps", "en0.7-th24-base180"))
     assert pipeline._variant_scenes(cache, scenes, cfg, cache_only=False) == {}
 
 

@@ -61,7 +61,7 @@ def test_parameters_written_at_top_and_values():
     c = contact.ContactParameters.from_restitution(sc.en, sc.kn, sc.mu, sc.mu_wall)
     text = generate(sc, "smoke", c)
     head = text.split("import json")[0]
-    for k in ("EN = 0.5", "THETA_DEG = 26.0", "MU = 0.45", "N_FLOWING = 438", "N_BASE = 22", f"KN = {c.kn!r}"):
+    for k in ("EN = 0.5", "THETA_DEG = 26.0", "MU = 0.45", "N_FLOWING = 438", "N_BASE = 16", f"KN = {c.kn!r}"):
         assert k in head, k
     p = parameters(sc, "smoke", c)
     assert p["KT"] == pytest.approx(2 / 7 * p["KN"]) and p["GT"] == pytest.approx(2 / 7 * p["GN"])

@@ -395,6 +395,44 @@ def _with_start_cost(prov: dict[str, Any], dest: str | Path) -> dict[str, Any]:
     return out
 
 
+#: Beside an entry filed under another id than the one its provenance names: from where, and why.
+RELABEL_FILE = "relabel.json"
+
+
+def filed_id(prov: dict[str, Any]) -> tuple[str, dict[str, Any] | None]:
+    """The scene id a finished run is filed under, and a relabel record when that is not the id
+    its provenance names: the named scene if the run simulated it (`Scenario.dem_mismatch` at the
+    run's level), else the one known scene (scene directories and variants) it did simulate. A
+    run of a scene that has since changed (e.g. the matrix moved to another base) is thus filed
+    under the scene it ran, never under a name that now means another scene."""
+    from harness import scenarios as scn
+    from harness.dem import fidelity as fid
+
+    sid, ran = prov.get("scenario"), prov.get("effective_scenario")
+    try:
+        level = fid.get((prov.get("fidelity") or {}).get("name"))
+    except (KeyError, ValueError, TypeError):
+        return sid, None
+    if not ran:
+        return sid, None
+    known = {s.id: s for s in scn.load_all(errors=[])}
+    for v in scn.variants():
+        known.setdefault(v.id, v)
+
+    def runs(s) -> bool:
+        return not level.apply(s).dem_mismatch(ran)
+
+    if sid in known and runs(known[sid]):
+        return sid, None
+    hits = [i for i, s in known.items() if runs(s)]
+    if len(hits) != 1:
+        return sid, None
+    why = (f"{sid} ran the scene now named {hits[0]}" if sid not in known else
+           f"{sid} now names another scene ({'; '.join(level.apply(known[sid]).dem_mismatch(ran))}); "
+           f"the run simulated {hits[0]}") + f": filed under {hits[0]}"
+    return hits[0], {"scenario_in_provenance": sid, "filed_as": hits[0], "why": why}
+
+
 def export_run(run_dir: str | Path, dest: str | Path = RESULTS_DIR, log: Callable[[str], None] = print) -> Path:
     """Export the finished run in ``run_dir`` to ``dest/dem_<fidelity>/<engine>/<scenario>/``.
 
@@ -415,6 +453,7 @@ def export_run(run_dir: str | Path, dest: str | Path = RESULTS_DIR, log: Callabl
     fid = (prov.get("fidelity") or {}).get("name") or status.get("fidelity")
     if not (sid and fid):
         raise ValueError(f"RUN_DIR {run_dir}: provenance.json names no scenario or fidelity")
+    sid, relabel = filed_id(prov)
     final = entry_dir(dest, fid, engine, sid)
     final.parent.mkdir(parents=True, exist_ok=True)
     stage = Path(tempfile.mkdtemp(dir=final.parent, prefix=f".{sid}.export."))
@@ -447,6 +486,10 @@ def export_run(run_dir: str | Path, dest: str | Path = RESULTS_DIR, log: Callabl
             if (run_dir / f).exists():
                 shutil.copyfile(run_dir / f, stage / f)
                 names.append(f)
+        if relabel is not None:
+            atomic_write_text(stage / RELABEL_FILE, json.dumps(relabel, indent=1) + "\n")
+            names.append(RELABEL_FILE)
+            log(f"dem-export: {relabel['why']}")
         verdicts = {k: prov.get(k, status.get(k)) for k in ("status", "message", "failure", "steady_state", "core",
                                                              "t_steady", "t_averaged", "layering", "t_ordered")}
         atomic_write_text(stage / "verdicts.json", json.dumps(verdicts, indent=2, default=str) + "\n")
@@ -542,6 +585,31 @@ def load_entry(results_root: str | Path, fidelity: str, engine: str, scenario: s
     except (OSError, ValueError):
         return None
     return Entry(legacy, scenario, engine, fidelity, prov, status, legacy=True)
+
+
+def entry_of(results_root: str | Path, fidelity: str, engine: str, sc) -> tuple[Entry | None, str | None]:
+    """(entry, None) when the committed entry filed under ``sc.id`` is a run of the scene ``sc`` as
+    the level ``fidelity`` runs it; (None, why) when it ran another scene (e.g. another base:
+    an entry is evidence only about the scene it simulated, `Scenario.dem_mismatch`); (None, None)
+    when there is no intact entry. An entry whose provenance records no effective scenario (the
+    oldest layout) is taken as filed."""
+    from harness.dem import fidelity as fid
+
+    e = load_entry(results_root, fidelity, engine, sc.id)
+    if e is None:
+        return None, None
+    ran = e.provenance.get("effective_scenario")
+    if not ran or not hasattr(sc, "dem_mismatch"):  # unrecorded, or not a scene object: nothing to check
+        return e, None
+    try:
+        want = fid.get(fidelity).apply(sc)
+    except (KeyError, ValueError):
+        want = sc
+    diff = want.dem_mismatch(ran)
+    if diff:
+        return None, (f"the committed entry {e.path} ran another scene than {sc.id} at {fidelity} "
+                      f"({'; '.join(diff)}): not used")
+    return e, None
 
 
 def list_entries(results_root: str | Path = RESULTS_DIR) -> list[tuple[str, str, str]]:
@@ -798,7 +866,7 @@ def variant_profiles(parent_ids, fidelity: str, engines, results_root: str | Pat
     out = {}
     for sc, parent in variant_scenarios(parent_ids, variants_dir):
         for eng in engines:
-            e = load_entry(results_root, fidelity, eng, sc.id)
+            e, _ = entry_of(results_root, fidelity, eng, sc)
             if e is not None and "w1" in e.profiles:
                 out[sc.id] = {"parent": parent, "engine": eng, "status": e.status.get("status"),
                               "profile": e.profiles["w1"], "description": sc.description}

@@ -217,8 +217,9 @@ def _sweep(ids: list[str] | None, cfg: ValidateConfig, cache_only: bool,
         results["cost"] += cost_sweep(cache, case_model, case, cfg, cache_only=not glob)
         from harness.dem.fidelity import ORDER
 
+        laddered = everything + [v for v, _ in dem_dataset.variant_scenarios([sc.id for sc in everything])]
         for e in cfg.engines:
-            results["dem_ladder"] += dem_ladder(cache, everything, ORDER, cfg.for_engine(e))
+            results["dem_ladder"] += dem_ladder(cache, laddered, ORDER, cfg.for_engine(e))
         results["cost"] += ladder_cost_rows(results["dem_ladder"])
     results["dem_catalog"] = guard("dem_catalog", "all", lambda: dem_dataset.catalog(cfg.results_root), cfg.log)
     results["dem_variants"] = guard("dem_variants", "all", lambda: {"variants": dem_dataset.variant_profiles(

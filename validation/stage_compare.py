@@ -254,7 +254,7 @@ def sidewall_runs(scenarios: list, results_root, engines, levels) -> list[dict[s
         if not sc.sidewalls:
             continue
         for lev in (lv for lv in levels if lv != "smoke"):
-            e = next((x for x in (dem_dataset.load_entry(results_root, lev, eng, sc.id) for eng in engines)
+            e = next((x for x in (dem_dataset.entry_of(results_root, lev, eng, sc)[0] for eng in engines)
                       if x is not None), None)
             if e is None:
                 continue

@@ -123,9 +123,9 @@ def _with_profiles(out: dict[str, Any], profiles: dict[str, pd.DataFrame]) -> di
 
 def committed(sc, cfg: ValidateConfig) -> dict[str, Any] | None:
     """The committed entry of ``sc`` at the sweep's fidelity and engine, as a DEM stage result."""
-    e = dem_dataset.load_entry(cfg.results_root, cfg.fidelity, cfg.engine, sc.id)
+    e, why = dem_dataset.entry_of(cfg.results_root, cfg.fidelity, cfg.engine, sc)
     if e is None:
-        return None
+        return None if why is None else {"status": "not_run", "profile": None, "profiles": {}, "message": why}
     out = {**_from_status(e.status, e.provenance), "source": "committed", "entry": str(e.path),
            "cg_code": e.cg_code, "cached": True}
     if e.cg_code and e.cg_code != dem_dataset.cg_code():  # profiles stay valid evidence; say which CG made them
@@ -145,7 +145,7 @@ def has_data(cache: Cache, sc, cfg: ValidateConfig) -> bool:
     prov = _local_provenance(sc, cfg)
     if prov is not None:
         return True
-    return dem_dataset.load_entry(cfg.results_root, cfg.fidelity, cfg.engine, sc.id) is not None
+    return dem_dataset.entry_of(cfg.results_root, cfg.fidelity, cfg.engine, sc)[0] is not None
 
 
 def dem_stage(cache: Cache, sc, cfg: ValidateConfig, run: dict[str, Any] | None = None,

@@ -4,8 +4,8 @@ paper-level run of it would cost on N ranks.
 Units d = rho_p = g = 1. Scene: ``--scenario`` (default en0.7-th26-walls-base1320: 30 x 66 d,
 27 500 flowing spheres between flat frictional sidewalls, over 1320 glued spheres whose mean edge
 gap is the paper's 0.4 d) at ``--fidelity`` (default standard: the paper's tile and particles,
-k_n = 2e4 m g/d). The scene is built once and run tilted for an untimed ``--t-warm`` on one rank
-(a loose lattice falling into a dense flow); then timed segments of ``--t`` (d/g)^1/2 from that
+k_n = 2e4 m g/d). The scene is built once and run tilted for an untimed ``--t-warm``
+(a loose lattice falling into a dense flow, on R ranks); then timed segments of ``--t`` (d/g)^1/2 from that
 checkpoint alternate 1 rank, R ranks, 1 rank, ... (``--pairs``), each a fresh ``mpirun -np R lmp``
 through the engine interface (process start and checkpoint read included, as in a run's segments).
 Ranks run LAMMPS's own spatial domain decomposition. The reported speed-up is the median of the
@@ -94,7 +94,9 @@ def main() -> int:
     ap.add_argument("--ranks", type=int, default=2, help="ranks compared with one")
     ap.add_argument("--pairs", type=int, default=3)
     ap.add_argument("--t", type=float, default=0.5, help="timed simulated time per segment, (d/g)^1/2")
-    ap.add_argument("--t-warm", type=float, default=1.0, help="untimed tilted flow from the lattice first")
+    ap.add_argument("--t-warm", type=float, default=8.0,
+                    help="untimed tilted flow from the loose lattice first (on R ranks), so that the timed part is "
+                         "a dense flow")
     ap.add_argument("--out", default=str(OUT), help=f"result JSON (default {OUT})")
     a = ap.parse_args()
     if a.ranks < 2:
@@ -106,7 +108,7 @@ def main() -> int:
     one_rank, many = LammpsEngine(ranks=1), LammpsEngine(ranks=a.ranks)
     rows = []
     with tempfile.TemporaryDirectory(prefix="ekt-bench-mpi-") as tmp:
-        script, ck, warm_s = prepare(one_rank, sc, fid.name, c, a.t_warm, Path(tmp))
+        script, ck, warm_s = prepare(many, sc, fid.name, c, a.t_warm, Path(tmp))
         print(f"built and warmed {sc.n_flowing} spheres in {warm_s:.0f} s")
         for k in range(a.pairs):
             r1 = one(one_rank, script, ck, sc.theta, a.t_warm, a.t, sc.n_flowing, f"r1_{k}")

@@ -17,6 +17,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from harness import scenarios as _scenarios
 from harness.coarse_grain import CGSpec, coarse_grain_snapshot
 from harness.dem.contact import ContactParameters
 from harness.snapshot import load_snapshot
@@ -342,6 +343,12 @@ def test_a_committed_entry_continues_the_same_trajectory_as_its_run(tmp_path):
     assert src.failure is None, src.message
     entry = dem_dataset.export_run(src.result_dir, tmp_path / "results", log=lambda m: None)
     assert not (entry / "state.json").exists()
+    # the base plane, measured at export from the last snapshot and again from the checkpoint
+    # (read back by LAMMPS): the glued layer is the same in both, to the last digit
+    at_export = json.loads((entry / dem_dataset.BASE_PLANE_FILE).read_text())
+    again = dem_dataset.write_base_plane(entry, log=lambda m: None)
+    assert at_export["n_glued"] == again["n_glued"] == TINY.apply(_scenarios.get("en0.5-th26")).n_base
+    assert at_export["gap_glued"] == pytest.approx(again["gap_glued"], abs=1e-9)
     by_run = run_scenario("en0.7-th26", TINY, root=tmp_path / "a", engine=LammpsEngine(), progress=False,
                           start_from=("en0.5-th26", TINY.name))
     by_entry = run_scenario("en0.7-th26", TINY, root=tmp_path / "b", engine=LammpsEngine(), progress=False,

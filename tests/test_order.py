@@ -98,9 +98,13 @@ class LayeringEngine(Engine):
     checkpoint_suffix = ".ckpt"
     script_name = "script.txt"
 
-    def __init__(self, t_order: float):
-        self.t_order = t_order
+    def __init__(self, t_order: float, t_melt: float = math.inf, t_reorder: float = math.inf):
+        self.t_order, self.t_melt, self.t_reorder = t_order, t_melt, t_reorder
         self.rng = np.random.default_rng(0)
+
+    def layered_at(self, t: float) -> bool:
+        """Ordered in (t_order, t_melt] and again after t_reorder."""
+        return self.t_order < t <= self.t_melt or t > self.t_reorder
 
     def available(self):
         return True
@@ -122,7 +126,7 @@ class LayeringEngine(Engine):
         Path(control["energy_csv"]).write_text("\n".join(rows) + "\n")
         Path(control["save"]).write_text(json.dumps({"t": t1}))
         if control.get("end_z"):
-            z = (layered(3000, 0.9, 0.03, self.rng) if t1 > self.t_order else self.rng.uniform(0.5, 17.0, 3000))
+            z = (layered(3000, 0.9, 0.03, self.rng) if self.layered_at(t1) else self.rng.uniform(0.5, 17.0, 3000))
             np.save(control["end_z"], z)
         status = dict(ok=True, t=t1, iter=int(t1 * 100), steps=int((t1 - t0) * 100), wall_s=0.01,
                       steps_per_s=1e4, stop="t_end" if control.get("stop_ke") is None else "ke_below")
@@ -244,3 +248,35 @@ def test_a_cross_engine_start_killed_in_its_first_segment_resumes_from_the_impor
     assert again.actions[0] == "import"  # not a fresh build from rest
     prov = json.loads((Path(r.result_dir) / "provenance.json").read_text())
     assert prov["start_from"]["engine"] == "src" and prov["t_tilt"] == pytest.approx(t_src) and prov["resumes"] == 1
+
+
+def test_a_run_watched_past_its_ordering_reports_the_episodes_and_the_melting(tmp_path):
+    """With past_ordering the run keeps flowing after its first ordering (t = 9, called at 39)
+    for 60 more (d/g)^1/2, to t = 69, and reports the episodes since 9: ordered until the check at
+    51, disordered from the check at 53 to the one at 61, ordered again from 63 (a check's state
+    holds until the next check): 44 + 6 of 60 ordered."""
+    from harness.dem.lifecycle import run_scenario
+
+    fid = ordering_fidelity()
+    eng = LayeringEngine(t_order=7.0, t_melt=51.0, t_reorder=61.0)
+    r = run_scenario("en0.7-th24", fid, root=tmp_path, engine=eng, progress=False, past_ordering=60.0)
+    assert r.status == "ordered", r.message
+    prov = json.loads((Path(r.result_dir) / "provenance.json").read_text())
+    assert prov["past_ordering"] == 60.0 and prov["t_first_ordered"] == pytest.approx(9.0)
+    assert prov["t_end"] == pytest.approx(69.0)
+    it = prov["intermittency"]
+    assert it["ordered_episodes"] == pytest.approx([44.0, 6.0]) and it["disordered_episodes"] == pytest.approx([10.0])
+    assert it["fraction_ordered"] == pytest.approx(50 / 60) and it["melted_again"]
+    assert "it melted again" in r.message and "83 %" in r.message
+    # a start from an ordered run is allowed when it is to be watched, refused otherwise
+    w = run_scenario("en0.6-th24", fid, root=tmp_path, engine=eng, progress=False,
+                     start_from=("en0.7-th24", fid.name), past_ordering=10.0)
+    assert w.status != "invalid_input", w.message
+
+
+def test_past_ordering_is_checked():
+    from harness.dem.lifecycle import run_scenario
+
+    r = run_scenario("en0.7-th24", ordering_fidelity(), root="/nonexistent", engine=LayeringEngine(7.0),
+                     progress=False, past_ordering=-1.0)
+    assert r.status == "invalid_input" and "past_ordering must be a finite time >= 0" in r.message

@@ -397,6 +397,49 @@ def _with_start_cost(prov: dict[str, Any], dest: str | Path) -> dict[str, Any]:
 
 #: Beside an entry filed under another id than the one its provenance names: from where, and why.
 RELABEL_FILE = "relabel.json"
+#: Beside an entry: its base plane, glued and trapped spheres (`harness.dem.base_plane`).
+BASE_PLANE_FILE = "base_plane.json"
+
+
+def base_plane(prov: dict[str, Any], state: dict[str, Any], source: str,
+               profiles: dict[str, pd.DataFrame] | None = None) -> dict[str, Any]:
+    """The base plane of one run (`harness.dem.base_plane`): ``state`` holds ``pos`` and
+    ``fixed`` of one state in the snapshot frame (a snapshot or an exported checkpoint), named by
+    ``source``; the time mean of the trapped spheres from the w = 0.1 d profile where given."""
+    from harness.dem import base_plane as bp
+
+    eff = prov.get("effective_scenario") or {}
+    box = (float(eff["lx"]), float(eff["ly"]))
+    out = bp.effective_base(state["pos"], state["fixed"], box, (True, not eff.get("sidewalls", False)))
+    out["source"] = source
+    if profiles and "w01" in profiles:
+        out.update(bp.trapped_from_profile(profiles["w01"], box[0] * box[1]))
+    return out
+
+
+def write_base_plane(entry: str | Path, log: Callable[[str], None] = print) -> dict[str, Any] | None:
+    """Measure a committed entry's base plane from its checkpoint (read by its engine:
+    `export_state`) and write `BASE_PLANE_FILE` beside it; None when the entry has no checkpoint
+    or its engine cannot read it here."""
+    from harness.dem.executor import make_engine
+
+    entry = Path(entry)
+    prov = json.loads((entry / "provenance.json").read_text())
+    ck = next(iter(sorted(entry.glob("checkpoint*"))), None)
+    if ck is None:
+        return None
+    eng = make_engine(prov.get("engine", "yade"))
+    with tempfile.TemporaryDirectory(prefix="ekt-base-plane-") as tmp:
+        try:
+            clock = eng.export_state(ck, Path(tmp) / "state.npz", Path(tmp))
+        except (NotImplementedError, FileNotFoundError, RuntimeError, OSError) as exc:
+            log(f"base plane of {entry}: {exc}")
+            return None
+        with np.load(Path(tmp) / "state.npz") as z:
+            state = {"pos": z["pos"], "fixed": z["fixed"]}
+    out = base_plane(prov, state, f"{ck.name} at t = {clock['t']:.2f} (d/g)^1/2", read_profiles(entry))
+    atomic_write_text(entry / BASE_PLANE_FILE, json.dumps(out, indent=1) + "\n")
+    return out
 
 
 def filed_id(prov: dict[str, Any]) -> tuple[str, dict[str, Any] | None]:
@@ -486,6 +529,15 @@ def export_run(run_dir: str | Path, dest: str | Path = RESULTS_DIR, log: Callabl
             if (run_dir / f).exists():
                 shutil.copyfile(run_dir / f, stage / f)
                 names.append(f)
+        last = sorted((run_dir / "snapshots").glob("snap_*.npz"))
+        if last and eff.get("lx"):
+            from harness.snapshot import load_snapshot
+
+            s = load_snapshot(last[-1])
+            plane = base_plane(prov, {"pos": s.pos, "fixed": s.fixed}, f"{last[-1].name} at t = {s.time:.2f} "
+                               "(d/g)^1/2", profiles)
+            atomic_write_text(stage / BASE_PLANE_FILE, json.dumps(plane, indent=1) + "\n")
+            names.append(BASE_PLANE_FILE)
         if relabel is not None:
             atomic_write_text(stage / RELABEL_FILE, json.dumps(relabel, indent=1) + "\n")
             names.append(RELABEL_FILE)

@@ -288,11 +288,28 @@ def base_handoff(results: dict[str, Any], out_dir: Path) -> tuple[str, str]:
         rows.append(r)
     frows = sorted(fam.values(), key=lambda f: (f["sidewalls"], f["n_base"]))
     report.write_table(out_dir, "base_families", frows)
+    prows = [{"scenario": sid, **{k: v for k, v in ((e.get("dem") or {}).get("base_plane") or {}).items()
+                                  if not isinstance(v, (dict, list))}}
+             for sid, e in every.items() if (e.get("dem") or {}).get("base_plane")]
+    report.write_table(out_dir, "base_plane", prows)
     report.write_table(out_dir, "base_handoff", rows)
     text = ("<p>Every scene's glued layer is generated once (<code>harness.base_layer</code>) and both engines "
             "receive its coordinates; its mean edge gap l (Delaunay neighbours, each pair once) gives Richman's "
             "sin ψ = (1 + l)/2, which EKT uses for that scene (the printed ψ, from the stated l, is the named "
             "variant <code>--psi printed</code>).</p>" + report.table_html(frows, _cols(frows, ("n_base", "tile"))))
+    if prows:
+        text += ("<h3>The base plane the flow meets: glued and trapped spheres</h3><p>Where the glued spheres "
+                 "leave a gap wider than a sphere, a flowing sphere drops in and rests on the floor, in the glued "
+                 "layer's plane (<code>harness.dem.base_plane</code>: centre below z = 1 d); the paper says so too "
+                 "(Sec. 2.1: gaps \"are generally filled during the simulations\"). <code>n_trapped</code> and "
+                 "<code>gap_effective</code>, <code>psi_effective</code>: the entry's end state (its checkpoint), "
+                 "Delaunay gap over glued and trapped spheres; <code>n_trapped_mean</code>, "
+                 "<code>u_trapped</code>: the averaging window's mean number and down-slope velocity of the "
+                 "trapped spheres (w = 0.1 d profile). EKT with the effective ψ is the DEM-boundary variant "
+                 "<code>trapped-base psi</code> (Richman's base conditions otherwise unchanged).</p>"
+                 + report.table_html(prows, _cols(prows, ("scenario", "n_glued", "n_trapped", "n_trapped_mean",
+                                                          "gap_glued", "gap_effective", "psi_glued",
+                                                          "psi_effective", "u_trapped"))))
     if not rows:
         return title, text + _missing("sharp-interface base values (no DEM profiles in this sweep)")
     text += ("<p>Base values in the sharp-interface sense (Weinhart et al. 2012). At the base contacts, "

@@ -366,6 +366,9 @@ def base_values(dem: dict[str, Any]) -> dict[str, Any] | None:
         return v is not None and math.isfinite(v)
 
     cg = {"u_b_cg_w1": dem.get("u_b"), "Q_b_cg_w1": dem.get("Q_b")}
+    plane = dem.get("base_plane") or {}
+    if ok(plane.get("gap_effective")):  # the base plane with its trapped spheres (`harness.dem.base_plane`)
+        cg["edge_gap_effective"] = float(plane["gap_effective"])
     if ok(dem.get("u_b_sharp")) and ok(dem.get("Q_b_sharp")):
         return {"u_b": float(dem["u_b_sharp"]), "Q_b": float(dem["Q_b_sharp"]), "basis": "sharp interface", **cg}
     u_b, Q_b = dem.get("u_b"), dem.get("Q_b")

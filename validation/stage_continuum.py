@@ -214,13 +214,18 @@ MEASURED_BC_ROUTES = ("bvp", "fipy")
 
 def dem_bc_changes(top: dict[str, Any] | None, base: dict[str, Any] | None) -> dict[str, dict[str, Any]]:
     """The model changes of the DEM-boundary variants, by name: "full_pressure top" (where the
-    FiPy route supports it), "DEM base" (u_b, Q_b imposed), "DEM top" (the measured closure) and
-    "DEM top+base"."""
+    FiPy route supports it), "DEM base" (u_b, Q_b imposed), "trapped-base psi" (Richman's base with
+    the measured base plane's gap, glued plus trapped spheres), "DEM top" (the measured closure)
+    and "DEM top+base"."""
     variants: dict[str, dict[str, Any]] = {}
     if supports_measured_top():  # the closure that relaxes to states of the paper's shape
         variants["full_pressure top"] = dict(top="full_pressure")
     if base:
         variants["DEM base"] = dict(base="measured", u_b_measured=float(base["u_b"]), Q_b_measured=float(base["Q_b"]))
+    if base and base.get("edge_gap_effective") is not None:
+        # Richman's base, with the bumpiness of the base plane as the flow leaves it: the glued
+        # spheres and the flowing ones trapped among them (`harness.dem.base_plane`)
+        variants["trapped-base psi"] = dict(edge_gap=float(base["edge_gap_effective"]))
     if top and supports_measured_top():
         variants["DEM top"] = dict(top="measured", top_measured=dict(top))
         if base:

@@ -136,6 +136,9 @@ def committed(sc, cfg: ValidateConfig) -> dict[str, Any] | None:
                                "committed entry without profiles (legacy layout)")
         return _with_profiles(out, {})
     out.update(dem_numbers(e.profiles, float(sc.theta) if hasattr(sc, "theta") else None))
+    plane = e.path / dem_dataset.BASE_PLANE_FILE
+    if plane.exists():  # glued and trapped spheres of the base plane (`harness.dem.base_plane`)
+        out["base_plane"] = json.loads(plane.read_text())
     out["energy_csv"] = str(e.path / "energy.csv") if (e.path / "energy.csv").exists() else None
     return _with_profiles(out, e.profiles)
 

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import sys
 from pathlib import Path
 
@@ -58,6 +59,10 @@ def register(sub) -> None:
                    "starts from the last checkpoint and ends with a new one, the steady-state test and the "
                    "averaging's stopping rule run between segments. A lifecycle setting (recorded in the "
                    "provenance's fidelity), not the physics: a resumed run continues with either length")
+    p.add_argument("--past-ordering", type=float, default=0.0, metavar="T",
+                   help="keep the flow running for T (d/g)^1/2 after it first orders into layers instead of stopping "
+                   "there, and report the ordered and disordered episodes (does the layering melt again?). A "
+                   "lifecycle setting, recorded in the provenance; allows a start from an ordered run (default 0)")
     p.add_argument("--quiet", action="store_true", help="no progress lines")
     p.add_argument("--json", action="store_true", help="end with the JSON result(s)")
     p.set_defaults(func=run)
@@ -85,6 +90,8 @@ def run(args: argparse.Namespace) -> int:
         raise ValueError(f"--from-engine {args.from_engine} is this run's own engine: name another engine, or "
                          "the start with --from-scenario, --from-fidelity or --from-dir")
     fidelity = args.fidelity
+    if not (math.isfinite(args.past_ordering) and args.past_ordering >= 0):
+        raise ValueError(f"--past-ordering must be a finite time >= 0 (d/g)^1/2; got {args.past_ordering}")
     if args.segment_t is not None:
         if not args.segment_t > 0:
             raise ValueError(f"--segment-t must be > 0 (d/g)^1/2; got {args.segment_t}")
@@ -110,7 +117,8 @@ def run(args: argparse.Namespace) -> int:
         tasks.append(RunTask(s, fidelity, root=args.root, resume=not args.no_resume, timeout_s=args.timeout,
                              start_from=start, progress=not args.quiet and len(scs) == 1 and not args.scheduler,
                              engine=args.engine, ranks=args.ranks,
-                             start_engine=args.from_engine if args.from_engine != args.engine else None))
+                             start_engine=args.from_engine if args.from_engine != args.engine else None,
+                             past_ordering=args.past_ordering))
     if not args.quiet:
         _print_prediction(scs, args)
     results = map_scenarios(tasks, jobs=args.jobs, scheduler=args.scheduler)

@@ -31,6 +31,7 @@ class RunTask:
     engine: str = "yade"
     ranks: int = 1
     start_engine: str | None = None  # engine of the start_from run, when another one
+    past_ordering: float = 0.0  # (d/g)^1/2 of flow watched past the first ordering (run_scenario)
 
 
 ENGINES = ("yade", "lammps")
@@ -57,7 +58,8 @@ def run_task(task: RunTask) -> RunResult:
         return run_scenario(task.scenario, task.fidelity, root=task.root, resume=task.resume,
                             timeout_s=task.timeout_s, progress=task.progress, start_from=task.start_from,
                             engine=make_engine(task.engine, task.ranks),
-                            start_engine=make_engine(task.start_engine) if task.start_engine else None)
+                            start_engine=make_engine(task.start_engine) if task.start_engine else None,
+                            past_ordering=task.past_ordering)
     except Exception as exc:  # noqa: BLE001 - one broken task must not sink a sweep
         sid = getattr(task.scenario, "id", str(task.scenario))
         fname = getattr(task.fidelity, "name", str(task.fidelity))

@@ -212,7 +212,7 @@ class _Progress:
 
 def run_scenario(scenario, fidelity="smoke", *, root: str | os.PathLike = "runs", resume: bool = True,
                  timeout_s: float | None = None, progress: bool = True, start_from=None,
-                 engine: Engine, start_engine: Engine | None = None) -> RunResult:
+                 engine: Engine, start_engine: Engine | None = None, past_ordering: float = 0.0) -> RunResult:
     """Run (or resume) one scenario at one fidelity; never raises for a failed simulation.
 
     ``scenario``: a `harness.scenarios.Scenario` or its id. ``fidelity``: a level name or a
@@ -225,10 +225,17 @@ def run_scenario(scenario, fidelity="smoke", *, root: str | os.PathLike = "runs"
     `harness.dem.executor.make_engine`); results go to ``<root>/<engine.name>/…``.
     ``start_engine``: the engine of the ``start_from`` run when it is another one (its end state
     is exported and imported: the same particles, the contacts' shear history starts afresh).
+    ``past_ordering``: (d/g)^½ of tilted flow to keep watching once the flow has ordered
+    (`harness.dem.order.ordered_since`) instead of stopping there; the run then ends ``ordered``
+    with the layering's episodes (`harness.dem.order.intermittency`) in its provenance, so an
+    ordering that melts again (the paper's intermittency) is seen. A start from an ordered run is
+    allowed with it. Recorded in the provenance; 0 (the default) stops at the first ordering.
     """
     from harness import scenarios as sc_mod
 
     try:
+        if not (math.isfinite(past_ordering) and past_ordering >= 0):
+            raise ValueError(f"past_ordering must be a finite time >= 0 (d/g)^1/2; got {past_ordering!r}")
         sc = scenario if isinstance(scenario, sc_mod.Scenario) else sc_mod.get(scenario)
         fid = fid_mod.get(fidelity)
         eff = fid.apply(sc)
@@ -254,7 +261,7 @@ def run_scenario(scenario, fidelity="smoke", *, root: str | os.PathLike = "runs"
                          fidelity=fid.name, failure="locked")
     try:
         return _Run(sc, eff, fid, contact, rdir, engine, resume, timeout_s, progress, start_from, root,
-                    start_engine).execute()
+                    start_engine, past_ordering).execute()
     finally:
         fcntl.flock(lock, fcntl.LOCK_UN)
         lock.close()
@@ -262,8 +269,9 @@ def run_scenario(scenario, fidelity="smoke", *, root: str | os.PathLike = "runs"
 
 class _Run:
     def __init__(self, sc, eff, fid, contact, rdir: Path, engine, resume, timeout_s, progress, start_from, root,
-                 start_engine=None):
+                 start_engine=None, past_ordering: float = 0.0):
         self.sc, self.eff, self.fid, self.contact = sc, eff, fid, contact
+        self.past_ordering = float(past_ordering)
         self.start_engine = start_engine if start_engine is not None else engine  # engine of the start_from run
         # Engines stop a segment within half a time step of its target time.
         self.t_eps = 0.5 * contact.dt + 1e-9
@@ -438,10 +446,10 @@ class _Run:
         if prov.get("engine", src_engine.name) != src_engine.name:
             return (f"start_from {src}: a {prov.get('engine')} run, not {src_engine.name} (name its engine: "
                     f"--from-engine {prov.get('engine')})")
-        if prov.get("status") == "ordered":
+        if prov.get("status") == "ordered" and not self.past_ordering > 0:
             return (f"start_from {sid}/{fname}: that run crystallized into sliding layers (status ordered); a "
                     "continuation would start from its layered state: start from rest or from a disordered run")
-        if prov.get("status") not in START_STATUSES:
+        if prov.get("status") not in START_STATUSES + (("ordered",) if self.past_ordering > 0 else ()):
             return (f"start_from {sid}/{fname}: its status is {prov.get('status')!r}; only a finished run "
                     f"({' or '.join(START_STATUSES)}) is a start")
         try:
@@ -506,6 +514,10 @@ class _Run:
         elif st["phase"] == "flow":
             c.update(theta_deg=self.eff.theta, t_end=min(st["t_tilt"] + fid.flow_t_max, t + fid.segment_t))
             self.progress.t_cap = st["t_tilt"] + fid.flow_t_max
+        elif st["phase"] == "watch":  # past the first ordering: tilted flow, layering checked, no snapshots
+            t_stop = st["t_first_ordered"] + self.past_ordering
+            c.update(theta_deg=self.eff.theta, t_end=min(t_stop, t + fid.segment_t))
+            self.progress.t_cap = t_stop
         else:  # average
             c.update(theta_deg=self.eff.theta, t_end=min(st["t_avg0"] + self.avg_cap(st), t + fid.segment_t),
                      snapshot_dir=str(self.snapdir.resolve()), snapshot_dt=fid.snapshot_dt,
@@ -700,6 +712,8 @@ class _Run:
             path.unlink(missing_ok=True)
         st.setdefault("order", []).append(dict(lay.to_dict(), t=st["t"]))
         t_ord = order.ordered_since(st["order"])
+        if self.past_ordering > 0:
+            return self.watch_past_ordering(st, t_ord)
         if t_ord is None:
             return False
         last = st["order"][-1]
@@ -707,6 +721,29 @@ class _Run:
                   final_message=f"the flow crystallized into sliding layers: layering order psi_z = {last['psi']:.2f} "
                   f">= {order.ORDERED_PSI} (layer spacing {last['spacing']:.3f} d) at every check since t = {t_ord:.4g} "
                   f"(d/g)^1/2; stopped, not averaged (a disordered-flow theory does not describe this state)")
+        return True
+
+    def watch_past_ordering(self, st: dict, t_ord: float | None) -> bool:
+        """With ``past_ordering``: at the first ordering switch to the ``watch`` phase (no steady
+        test, no averaging) and keep flowing until ``past_ordering`` after it; then end the run
+        ``ordered`` with the episodes since the first ordering (`order.intermittency`). Returns
+        whether the lifecycle's usual advance is to be skipped."""
+        if st.get("t_first_ordered") is None:
+            if t_ord is None:
+                return False
+            st.update(phase="watch", t_first_ordered=t_ord)
+            self.notes.append(f"ordered from t = {t_ord:.4g} (d/g)^1/2; watched for {self.past_ordering:g} more")
+        if st["t"] < st["t_first_ordered"] + self.past_ordering - self.t_eps:
+            return True
+        stats = order.intermittency(st["order"], since=st["t_first_ordered"])
+        frac = stats["fraction_ordered"]
+        st.update(phase="done", final_status="ordered", t_ordered=st["t_first_ordered"], intermittency=stats,
+                  final_message=(f"the flow crystallized into sliding layers from t = {st['t_first_ordered']:.4g} "
+                                 f"(d/g)^1/2 and was watched for {self.past_ordering:g} (d/g)^1/2 more: ordered "
+                                 f"{100 * frac:.0f} % of that time, {len(stats['ordered_episodes'])} ordered and "
+                                 f"{len(stats['disordered_episodes'])} disordered episode(s); "
+                                 + ("it melted again" if stats["melted_again"] else "it did not melt again")
+                                 + "; not averaged"))
         return True
 
     def window(self, st: dict) -> tuple[list, list[Path]]:
@@ -781,6 +818,8 @@ class _Run:
             "steady_state": st.get("verdict"),
             "core": slab_labelled(st.get("core") or {}),
             "layering": st.get("order", []), "t_ordered": st.get("t_ordered"),
+            "past_ordering": self.past_ordering, "t_first_ordered": st.get("t_first_ordered"),
+            "intermittency": st.get("intermittency"),
             "segments": self.segments_with_threads(st), "resumes": st.get("resumes", 0), "avg_restarts": st.get("avg_restarts", []),
             "avg_window": st.get("avg_window"), "segment_retries": st.get("retries", []),
             "recovered_from_corrupt": st.get("recovered", []), "start_from": st.get("start_from"),

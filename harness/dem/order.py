@@ -102,3 +102,37 @@ def ordered_since(series: list[dict], span: float = ORDERED_SPAN, checks: int = 
         return None
     t0 = float(series[len(series) - run]["t"])
     return t0 if float(series[-1]["t"]) - t0 >= span - 1e-9 else None
+
+
+def intermittency(series: list[dict], since: float | None = None) -> dict:
+    """Ordered and disordered episodes of a layering series (dicts with ``t`` and ``ordered``,
+    oldest first), from ``since`` on (default: the first check): the fraction of the watched time
+    spent ordered, the durations of the ordered and of the disordered episodes ((d/g)^½; a
+    check's state holds until the next check, the last one's until the series ends), and whether
+    the flow melted again (a disordered check after an ordered one). The test of the paper's
+    intermittent layering (Sec. 4.2) on a run that continues past its first ordering.
+
+    >>> s = [{"t": t, "ordered": o} for t, o in [(0, False), (10, True), (20, True), (30, False), (40, True), (50, True)]]
+    >>> r = intermittency(s)
+    >>> r["fraction_ordered"], r["ordered_episodes"], r["disordered_episodes"], r["melted_again"]
+    (0.6, [20.0, 10.0], [10.0, 10.0], True)
+    """
+    pts = [(float(r["t"]), bool(r.get("ordered"))) for r in series if since is None or float(r["t"]) >= since - 1e-9]
+    out = {"t_from": pts[0][0] if pts else None, "t_to": pts[-1][0] if pts else None, "n_checks": len(pts),
+           "fraction_ordered": None, "ordered_episodes": [], "disordered_episodes": [], "melted_again": False}
+    if len(pts) < 2:
+        return out
+    eps: list[list] = []  # [state, t_start, t_end]
+    for (t, o), (t_next, _) in zip(pts, pts[1:] + [(pts[-1][0], None)]):
+        if eps and eps[-1][0] == o:
+            eps[-1][2] = t_next
+        else:
+            eps.append([o, t, t_next])
+    eps[-1][2] = max(eps[-1][2], pts[-1][0])
+    span = pts[-1][0] - pts[0][0]
+    ordered = sum(e[2] - e[1] for e in eps if e[0])
+    out.update(fraction_ordered=ordered / span if span > 0 else None,
+               ordered_episodes=[e[2] - e[1] for e in eps if e[0]],
+               disordered_episodes=[e[2] - e[1] for e in eps if not e[0]],
+               melted_again=any(a[0] and not b[0] for a, b in zip(eps, eps[1:])))
+    return out

@@ -431,3 +431,34 @@ def test_an_averaging_window_that_drifts_restarts_once_then_is_reported(tmp_path
     # what is averaged is the second window only: its 4 (d/g)^1/2, its snapshots (every 0.5) on disk
     assert r.t_averaged == pytest.approx(4.0, abs=0.01) and r.n_snapshots == 8
     assert len(list((Path(r.result_dir) / "snapshots").glob("snap_*.npz"))) == 8
+
+
+@lammps
+@pytest.mark.skipif(shutil.which("mpirun") is None, reason="needs mpirun (Debian openmpi-bin)")
+def test_two_mpi_ranks_give_the_one_rank_trajectory(tmp_path):
+    """The same scene on 1 and on 2 MPI ranks (LAMMPS's own domain decomposition, ``--ranks 2``):
+    the two decompositions add the pair forces in another order, so the trajectories can only
+    drift apart by round-off growing at the flow's Lyapunov rate. Over these ~1e4 steps of
+    settling and tilted flow it has not reached the energy log's 15 significant digits (measured:
+    identical); 1e-3 leaves it room to grow and is still far below the flow's own kinetic-energy
+    fluctuations (several per cent), so any difference in the physics would show."""
+    import pandas as pd
+
+    from harness.dem.lammps import LammpsEngine
+    from harness.dem.lifecycle import run_scenario
+
+    logs = {}
+    for ranks in (1, 2):
+        r = run_scenario("en0.5-th26", TINY, root=tmp_path / str(ranks), resume=False,
+                         engine=LammpsEngine(ranks=ranks), progress=False)
+        assert r.failure is None, r.message
+        d = Path(r.result_dir)
+        prov = json.loads((d / "provenance.json").read_text())
+        assert prov["engine_threads"] == ranks and {s["threads"] for s in prov["segments"]} == {ranks}
+        logs[ranks] = pd.read_csv(d / "energy.csv")
+    assert "mpirun -np 2" in (tmp_path / "2" / "lammps" / "en0.5-th26" / TINY.name / "run.log").read_text()
+    a, b = logs[1], logs[2]
+    assert len(a) == len(b) > 50 and np.array_equal(a["steps"], b["steps"])
+    for k in ("KE", "h", "u_mean"):
+        scale = np.maximum(np.abs(a[k].to_numpy()), 1e-3 * np.abs(a[k]).max())
+        assert np.max(np.abs(a[k].to_numpy() - b[k].to_numpy()) / scale) <= 1e-3, k

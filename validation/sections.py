@@ -20,6 +20,7 @@ RESULTS_DIR = Path(__file__).resolve().parent / "results"
 REPO = Path(__file__).resolve().parents[1]
 STABILITY_JSON = REPO / "benchmarks" / "results" / "stability.json"
 BAD_INPUT_DOC = REPO / "docs" / "bad_input.md"
+MPI_SCALING_JSON = REPO / "benchmarks" / "results" / "mpi_scaling.json"
 
 
 def _missing(what: str) -> str:
@@ -571,3 +572,33 @@ def stability(out_dir: Path, path: Path = STABILITY_JSON, bad_input: Path = BAD_
     return title, ("<p>Hypothesis-sampled parameter sets per route with work budgets: counts by status and reason, "
                    "NaN in ok profiles, tracebacks and hangs (each must be 0). Source: "
                    "benchmarks/results/stability.json.</p>" + report.table_html(rows, _cols(rows, ("route",))) + link)
+
+
+def mpi_scaling(out_dir: Path, path: Path = MPI_SCALING_JSON) -> tuple[str, str]:
+    """The paper's full sidewall scene over MPI ranks (`benchmarks/bench_mpi_scaling.py`): the
+    measured strong scaling and the paper-level cost it predicts for N ranks."""
+    title = "One scene that outgrows one core: LAMMPS over MPI ranks"
+    try:
+        d = json.loads(path.read_text())
+    except (OSError, ValueError):
+        return title, _missing("benchmarks/results/mpi_scaling.json (benchmarks/bench_mpi_scaling.py)")
+    pairs = [{"pair": i, "steps_per_s_1": p["one"]["steps_per_s"], f"steps_per_s_{d['ranks']}": p["many"]["steps_per_s"],
+              "speedup": p["speedup"]} for i, p in enumerate(d.get("pairs") or [])]
+    pred = [dict(r) for r in (d.get("paper_level_prediction") or {}).get("per_ranks") or []]
+    report.write_table(out_dir, "mpi_scaling", pairs)
+    report.write_table(out_dir, "mpi_prediction", pred)
+    steps = (d.get("paper_level_prediction") or {}).get("steps")
+    return title, (f"<p>{html.escape(str(d.get('scenario')))}: {d.get('n_flowing')} flowing spheres over "
+                   f"{d.get('n_base')} glued, {d.get('lx'):g} × {d.get('ly'):g} d between sidewalls, "
+                   f"{html.escape(str(d.get('fidelity')))} level; LAMMPS {html.escape(str(d.get('lammps_version')))} "
+                   f"on {d.get('cpu_count')} cores, its own domain decomposition over MPI ranks. Segments of "
+                   f"{d.get('t_simulated'):g} (d/g)<sup>½</sup> from one warm checkpoint, 1 and {d.get('ranks')} ranks "
+                   f"alternating: median speed-up {d.get('median_speedup'):.2f}, parallel efficiency "
+                   f"{d.get('efficiency'):.2f} (single rank {d['median_steps_per_s']['1']:.0f} steps/s). The "
+                   f"prediction for N ranks is Amdahl's law with the serial fraction "
+                   f"{d.get('amdahl_serial_fraction'):.2f} implied by that one measurement, a model: a cluster's "
+                   f"network and more ranks per node change it. A paper-level run ({steps:,} steps predicted from "
+                   "the committed runs' times to steady state and averaging) takes <code>paper_run_h</code> hours "
+                   "at the single-rank rate times the predicted speed-up. Measured with the machine otherwise "
+                   "idle (the running DEM jobs were paused).</p>"
+                   + report.table_html(pairs, _cols(pairs)) + report.table_html(pred, _cols(pred, ("ranks",))))

@@ -7,9 +7,9 @@ d = ρ_p = g = 1. Every function takes plain arrays/dicts and returns the list o
 
 from __future__ import annotations
 
-import io
-
 import functools
+import hashlib
+import io
 import math
 from pathlib import Path
 from typing import Any, Mapping, Sequence
@@ -67,14 +67,38 @@ def _subplots(*args, **kwargs):
     return fig, fig.subplots(*args, **kwargs)
 
 
+def _fingerprint(fig, csv_text: str) -> str:
+    """What a figure's pixels depend on: its data (the CSV beside it), every text on it, the
+    axes' limits and scales, the figure's size, and this module's code and style."""
+    from matplotlib.text import Text
+
+    parts = [csv_text, _CODE, repr(sorted(RC.items())), repr(tuple(fig.get_size_inches()))]
+    parts += [t.get_text() for t in fig.findobj(Text)]
+    parts += [repr((a.get_xlim(), a.get_ylim(), a.get_xscale(), a.get_yscale())) for a in fig.axes]
+    return hashlib.sha256("\x00".join(parts).encode()).hexdigest()
+
+
+_CODE = hashlib.sha256(Path(__file__).read_bytes()).hexdigest()
+
+
 def _save(fig, path: Path, data: pd.DataFrame) -> list[Path]:
+    """Write the figure (PNG) and its data (CSV). The PNG is rendered only when its fingerprint
+    (`_fingerprint`, kept in ``<name>.png.key``) changed: a rerun of one scene redraws only
+    the figures whose content changed, the others keep their files."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    buf = io.BytesIO()
-    fig.savefig(buf, format="png")
-    atomic_write_bytes(path, buf.getvalue())
     csv = path.with_suffix(".csv")
-    atomic_write_text(csv, data.to_csv(index=False))
+    text = data.to_csv(index=False)
+    key_file = path.with_name(path.name + ".key")
+    key = _fingerprint(fig, text)
+    fresh = path.exists() and key_file.exists() and key_file.read_text().strip() == key
+    if not fresh:
+        buf = io.BytesIO()
+        fig.savefig(buf, format="png")
+        atomic_write_bytes(path, buf.getvalue())
+        atomic_write_text(key_file, key + "\n")
+    if not (csv.exists() and csv.read_text() == text):
+        atomic_write_text(csv, text)
     return [path, csv]
 
 

@@ -52,6 +52,36 @@ def _at_a_glance(ctab: list[dict[str, Any]], claims_anchor: str) -> str:
             f"<a href='#{claims_anchor}'>the claims table</a>).</p><ul class='glance'>" + "".join(items) + "</ul>")
 
 
+#: The headline figure's scenes (the paper's Fig. 6: e_n = 0.5 at the three angles) and routes,
+#: in order of preference: the printed EKT, then the variants that reach steady states.
+HEADLINE_SCENES = ("en0.5-th24", "en0.5-th26", "en0.5-th28")
+HEADLINE_ROUTES = ("bvp", "fipy", "bvp (full_pressure top)", "bvp (DEM top+base)", "algebraic")
+
+
+def _headline(results: dict[str, Any], fig_dir: Path, out_dir: Path) -> str:
+    """The paper's Fig. 6 on this sweep's data: DEM against every EKT route of `HEADLINE_ROUTES`
+    that reached a steady state, for `HEADLINE_SCENES`; "" when none of them has DEM data."""
+    panels = []
+    for sid in HEADLINE_SCENES:
+        e = results["scenarios"].get(sid) or {}
+        prof = (e.get("dem") or {}).get("profile")
+        if prof is None:
+            continue
+        every = {**(e.get("routes") or {}), **(e.get("dem_bc_routes") or {})}
+        routes = {r: every[r]["profile"] for r in HEADLINE_ROUTES
+                  if r in every and every[r].get("status") == "ok" and every[r].get("profile") is not None}
+        missing = [r for r in HEADLINE_ROUTES if r in every and r not in routes]
+        title = f"{sid}" + (f" (no steady state: {', '.join(missing)})" if missing else "")
+        panels.append((title, {k: np.asarray(prof[k]) for k in prof.columns}, routes))
+    if not panels:
+        return ""
+    png = fig_dir / "headline_fig6.png"
+    figures.plot_headline(png, panels)
+    return report.figure_html(png, "The paper's Fig. 6 here: e_n = 0.5 at 24°, 26°, 28° (paper level, LAMMPS), DEM "
+                              "(symbols, ±1 s.e.) against each EKT route that reaches a steady state; a row's "
+                              "title names the routes that do not.", out_dir)
+
+
 def _this_run(results: dict[str, Any], fig_dir: Path, out_dir: Path) -> str | None:
     """When the sweep named scenes: each one's key numbers (DEM against every route) first."""
     ids = results.get("selected") or []
@@ -258,7 +288,8 @@ def build(results: dict[str, Any], out_dir: Path) -> Path:
     # Claims first: it is what a referee reads; one line each on the first screen.
     ctab = claims.claims_table(results)
     report.write_table(out_dir, "claims", ctab)
-    sections.append(("At a glance", _at_a_glance(ctab, "s1")))
+    headline = _headline(results, fig_dir, out_dir)
+    sections.append(("At a glance", _at_a_glance(ctab, "s1") + headline))
     sections.append(("The paper's claims", report.table_html(ctab, ["id", "claim", "verdict", "evidence", "why", "beyond"], "verdict")))
 
     st = _status_rows(results)
@@ -277,7 +308,7 @@ def build(results: dict[str, Any], out_dir: Path) -> Path:
     this = _this_run(results, fig_dir, out_dir)
     if this:  # the scenes this sweep was asked for, first
         sections.insert(0, ("This run", this))
-        sections[1] = ("At a glance", _at_a_glance(ctab, "s2"))
+        sections[1] = ("At a glance", _at_a_glance(ctab, "s2") + headline)
 
     errs = _error_rows(results)
     report.write_table(out_dir, "errors", errs)

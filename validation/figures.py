@@ -376,3 +376,44 @@ def plot_layering(path: Path, series: Mapping[str, Mapping[str, Any]]) -> list[P
     a2.set_xlabel(r"$t/(d/g)^{1/2}$")
     a1.legend(fontsize=6, frameon=False)
     return _save(fig, path, pd.DataFrame(rows, columns=["run", "t", "psi"]))
+
+
+@_styled
+def plot_headline(path: Path, panels: Sequence[tuple[str, Mapping[str, Any] | None, Mapping[str, Mapping[str, Any]]]],
+                  z_b: float = 1.5) -> list[Path]:
+    """The paper's Fig. 6 as the report's first figure: one row per scene (``panels``: title, DEM
+    profile, {route: steady profile}), columns ν, T, u against z; DEM symbols with error bars, each
+    route's line in its style, one legend below, off the data."""
+    n = max(1, len(panels))
+    fig, axes = _subplots(n, 3, figsize=(8.4, 2.7 * n), sharey="row", squeeze=False)
+    rows, seen = [], {}
+    for r, (title, dem, routes) in enumerate(panels):
+        for c, (key, dem_key, label) in enumerate(FIELDS):
+            ax = axes[r, c]
+            if dem is not None and dem_key in dem:
+                z, y = np.asarray(dem["z"], float), np.asarray(dem[dem_key], float)
+                se = np.asarray(dem.get(f"{dem_key}_se", np.zeros_like(y)), float)
+                keep = np.isfinite(y) & (np.asarray(dem["nu"], float) > 0.02)
+                idx = np.nonzero(keep)[0][::max(1, int(keep.sum() // 40))]
+                h = ax.errorbar(y[idx], z[idx], xerr=np.nan_to_num(se[idx]), **DEM_STYLE)
+                seen.setdefault("DEM", h)
+                rows += [dict(scene=title, source="DEM", field=key, z=zz, value=v, se=s)
+                         for zz, v, s in zip(z[keep], y[keep], se[keep])]
+            for name, prof in routes.items():
+                if key not in ROUTE_FIELDS.get(name.split(" ")[0], (key,)):
+                    continue
+                st = route_style(name)
+                (h,) = ax.plot(prof[key], prof["z"], **{"lw": 1.3, **st})
+                seen.setdefault(st["label"], h)
+                rows += [dict(scene=title, source=name, field=key, z=zz, value=v, se=np.nan)
+                         for zz, v in zip(prof["z"], prof[key])]
+            ax.axhline(z_b, color="0.8", lw=0.6, zorder=0)
+            ax.set_xlim(left=0)
+            if r == n - 1:
+                ax.set_xlabel(label)
+        axes[r, 0].set_ylabel(r"$z/d$")
+        axes[r, 0].set_title(title, fontsize=8, loc="left")
+    fig.subplots_adjust(hspace=0.4)
+    fig.legend(list(seen.values()), list(seen), loc="upper center", ncol=3, frameon=False, fontsize=7,
+               bbox_to_anchor=(0.5, 0.0))
+    return _save(fig, path, pd.DataFrame(rows, columns=["scene", "source", "field", "z", "value", "se"]))

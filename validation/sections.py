@@ -370,6 +370,12 @@ def constitutive_laws(results: dict[str, Any], out_dir: Path, fig_dir: Path) -> 
         text += report.figure_html(png, "DEM/law ratio against ν for eqs. 21, 22, 23 and 28 (paper scenes, w = 1 d; "
                                    "filled: core, open: base and top layers; every sixth point). Look at how far "
                                    "each e_n's cloud sits from 1 and whether it moves with ν.", out_dir)
+        qpng = fig_dir / "constitutive_q.png"
+        figures.plot_constitutive(qpng, fig_scenes, ("Q",), ct.LAWS, every=1)
+        text += report.figure_html(qpng, "Eq. 24, the energy flux against −f4 T^½ T′ − f5 T^{3/2} ν′: every point where "
+                                   "the predicted flux exceeds three times its propagated error (paper scenes, "
+                                   "w = 1 d; filled: core, open: base and top layers). A ratio above 1: the DEM "
+                                   "conducts more fluctuation energy than the law.", out_dir)
     core = [r for r in rows if r["region"] == "core" and r["width"] == "w1"]
     text += "<h3>Per scene, core, w = 1 d</h3>" + report.table_html(core, _cols(core, ("scenario", "kind", "law", "ratio",
                                                                                        "ratio_se", "n_points")))

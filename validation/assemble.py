@@ -7,6 +7,8 @@ import json
 from pathlib import Path
 from typing import Any
 
+from harness import layout
+
 import numpy as np
 
 from harness import __version__
@@ -207,7 +209,7 @@ def _messages(results: dict[str, Any]) -> list[dict[str, Any]]:
     return rows
 
 
-RESULTS_DIR = Path(__file__).resolve().parent / "results"
+RESULTS_DIR = layout.RESULTS_DIR
 
 
 def _committed_maps() -> str:

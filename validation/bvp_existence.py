@@ -25,11 +25,13 @@ import json
 import time
 from pathlib import Path
 
+from harness import layout
+
 from continuum import boundary, bvp, continuation
 from continuum.model import M_PERIODIC, M_SIDEWALLS, EKTModel
 from continuum.fileio import atomic_write_csv, atomic_write_text
 
-OUT = Path(__file__).resolve().parent / "results"
+OUT = layout.EXISTENCE_DIR
 EN = (0.5, 0.6, 0.7)
 THETA_FULL = tuple(range(22, 31))
 THETA_VARIANT = (22, 24, 26, 28, 30)

@@ -39,6 +39,8 @@ import traceback
 from pathlib import Path
 from typing import Any, Callable
 
+from harness import layout
+
 import numpy as np
 
 from continuum import routes
@@ -47,7 +49,7 @@ from continuum.model import EKTModel
 from continuum.fileio import atomic_write_csv, atomic_write_text
 from continuum.result import SolveResult
 
-RESULTS = Path(__file__).parent / "results"
+RESULTS = layout.EXISTENCE_DIR
 CACHE = Path(__file__).resolve().parents[1] / "runs" / "bvp_vs_fipy"
 #: The paper's nine no-sidewall cases (e_n, θ in degrees).
 CASES = [(en, th) for en in (0.5, 0.6, 0.7) for th in (24.0, 26.0, 28.0)]

@@ -13,6 +13,8 @@ import math
 from pathlib import Path
 from typing import Any, Callable, Mapping
 
+from harness import layout
+
 import numpy as np
 
 from continuum import constitutive as c
@@ -384,7 +386,7 @@ def claim_constitutive_laws(results: Results) -> list[dict[str, str]]:
 
 
 #: The committed existence maps (validation/bvp_existence.py, validation/bvp_vs_fipy.py).
-EXISTENCE_DIR = Path(__file__).resolve().parent / "results"
+EXISTENCE_DIR = layout.EXISTENCE_DIR
 EXISTENCE_CLOSURES = ("printed", "printed_cos", "mfp_ballistic", "full_pressure")
 
 

@@ -14,11 +14,13 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Callable
 
+from harness import layout
+
 #: Routes of a default sweep: the EKT routes, then the baselines (skipped where not installed).
 DEFAULT_ROUTES = ("algebraic", "bvp", "fipy", "mu_i", "ngf")
 DEFAULT_FIDELITY = "paper"
 DEFAULT_ENGINE = "lammps"
-RESULTS_DIR = Path(__file__).resolve().parent / "results"
+RESULTS_DIR = layout.RESULTS_DIR
 
 
 def _stderr(msg: str) -> None:

@@ -34,6 +34,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Callable
 
+from harness import layout
+
 import numpy as np
 import pandas as pd
 
@@ -42,7 +44,7 @@ from continuum.fileio import atomic_write_text
 from . import compare
 from .cache import module_code_hash, read_manifest, stage_key, write_manifest
 
-RESULTS_DIR = Path(__file__).resolve().parent / "results"
+RESULTS_DIR = layout.RESULTS_DIR
 #: The coarse-grained widths of an entry: name → (w in d, eq. 17 correction, file name).
 #: w = 0.5 and 0.25 d (uncorrected, on the w = 0.1 grid) complete the ladder of widths the
 #: boundary values are extrapolated on (w -> 0 at z_b); entries exported before them hold three.
@@ -87,7 +89,7 @@ def entry_key(prov: dict[str, Any], cg: str | None = None) -> str:
 
 
 def entry_dir(results_root: str | Path, fidelity: str, engine: str, scenario: str) -> Path:
-    return Path(results_root) / f"dem_{fidelity}" / engine / scenario
+    return layout.entry_dir(results_root, fidelity, engine, scenario)
 
 
 def snapshots(run_dir: str | Path) -> list[Path]:
@@ -607,7 +609,7 @@ class Entry:
 
 def _legacy_dir(results_root: Path, fidelity: str, engine: str, scenario: str) -> Path | None:
     """``dem_<fidelity>/<scenario>/`` of the first committed runs (no engine level, no profiles)."""
-    d = Path(results_root) / f"dem_{fidelity}" / scenario
+    d = layout.legacy_entry_dir(results_root, fidelity, scenario)
     try:
         prov = json.loads((d / "provenance.json").read_text())
     except (OSError, ValueError):
@@ -682,7 +684,7 @@ def list_entries(results_root: str | Path = RESULTS_DIR) -> list[tuple[str, str,
 
 #: Named variants of the data set: ``validation/results/variants/<name>/dem_<level>/…``, runs that
 #: answer a side question (e.g. a continuation path) and must not stand in for a scene's entry.
-VARIANTS_DIR = "variants"
+VARIANTS_DIR = layout.VARIANTS_DIR
 
 
 def _slab_T_valid(core: dict, prov: dict) -> bool:
@@ -798,7 +800,7 @@ def catalog(results_root: str | Path = RESULTS_DIR) -> dict[str, Any]:
 
 
 #: Where `scripts/dem_resume_bundle` keeps runs still going when a session stops.
-RESUME_DIR = "dem_resume"
+RESUME_DIR = layout.RESUME_DIR
 
 
 def bundled_runs(results_root: str | Path = RESULTS_DIR) -> list[tuple[str, str, str, Path, dict[str, Any]]]:

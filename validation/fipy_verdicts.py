@@ -18,6 +18,8 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
+from harness import layout
+
 import numpy as np
 
 from continuum.model import EKTModel
@@ -28,7 +30,7 @@ CASES = V.CASES
 COLUMNS = ("en", "theta_deg", "top", "top_pressure", "status", "verdict", "t_final", "steps", "acceleration",
            "acceleration_half_time", "mean_u", "max_T", "h", "u_top", "nu_t", "T_t", "nu_t_T_t", "top_condition_met",
            "cells", "wall_s", "reason")
-DEFAULT_OUT = Path(__file__).parent / "results" / "fipy_verdicts.csv"
+DEFAULT_OUT = layout.FIPY_VERDICTS
 #: Closure → the relaxation route's former ``top_pressure`` alias (`continuum.relaxation.TOP_PRESSURE_ALIASES`;
 #: not imported here: importing FiPy parses the command line).
 _ALIAS = {"printed": "nuT", "full_pressure": "dilute"}

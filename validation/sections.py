@@ -14,13 +14,15 @@ import os
 from pathlib import Path
 from typing import Any
 
+from harness import layout
+
 from . import figures, report
 
-RESULTS_DIR = Path(__file__).resolve().parent / "results"
-REPO = Path(__file__).resolve().parents[1]
-STABILITY_JSON = REPO / "benchmarks" / "results" / "stability.json"
+RESULTS_DIR = layout.RESULTS_DIR
+REPO = layout.REPO
+STABILITY_JSON = layout.BENCH_DIR / "stability.json"
 BAD_INPUT_DOC = REPO / "docs" / "bad_input.md"
-MPI_SCALING_JSON = REPO / "benchmarks" / "results" / "mpi_scaling.json"
+MPI_SCALING_JSON = layout.BENCH_DIR / "mpi_scaling.json"
 
 
 def _missing(what: str) -> str:

@@ -23,12 +23,13 @@ import json
 import statistics
 from pathlib import Path
 
+from harness import layout
+
 from . import fidelity as fid_mod
 from .contact import ContactParameters
 
-ROOT = Path(__file__).resolve().parents[2]
-RUN_RESULTS = ROOT / "validation" / "results"
-BENCH_RESULTS = ROOT / "benchmarks" / "results"
+RUN_RESULTS = layout.RESULTS_DIR
+BENCH_RESULTS = layout.BENCH_DIR
 
 
 def _n_particles(d: dict) -> int:
@@ -36,7 +37,7 @@ def _n_particles(d: dict) -> int:
 
 
 #: The resume bundle (``dem_resume/``) holds copies of runs in progress, not measurements.
-NOT_MEASUREMENTS = ("dem_resume",)
+NOT_MEASUREMENTS = (layout.RESUME_DIR,)
 
 
 def _committed(results: Path):

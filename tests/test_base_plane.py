@@ -85,3 +85,14 @@ def test_the_paper_base_fills_its_holes_with_flowing_spheres():
     for r in seen[130]:
         assert r["n_trapped"] > 25 and r["gap_effective"] < r["gap_glued"] - 0.1
     assert max(r["n_trapped"] for r in seen[180]) < min(r["n_trapped"] for r in seen[130])
+
+
+def test_the_trapped_base_variant_gives_richman_the_filled_planes_gap():
+    from validation.stage_compare import base_values
+    from validation.stage_continuum import dem_bc_changes
+
+    dem = {"u_b_sharp": 1.1, "Q_b_sharp": 0.4, "base_plane": {"gap_effective": 0.175}}
+    v = dem_bc_changes(None, base_values(dem))
+    assert v["full_pressure top, trapped-base psi"] == {"top": "full_pressure", "edge_gap": 0.175}
+    assert v["DEM base"]["u_b_measured"] == 1.1  # the other variants are unchanged by it
+    assert "full_pressure top, trapped-base psi" not in dem_bc_changes(None, base_values({**dem, "base_plane": {}}))

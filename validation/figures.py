@@ -39,7 +39,8 @@ def route_style(name: str) -> dict[str, Any]:
         return dict(ROUTE_STYLE[name])
     base, _, variant = name.partition(" (")
     if base in ROUTE_STYLE and variant:
-        colour = {"DEM top)": "C3", "DEM base)": "C8", "DEM top+base)": "C9", "full_pressure top)": "C5"}.get(variant, "C7")
+        colour = {"DEM top)": "C3", "DEM base)": "C8", "DEM top+base)": "C9", "full_pressure top)": "C5",
+                  "full_pressure top, trapped-base psi)": "C4"}.get(variant, "C7")
         return {**ROUTE_STYLE[base], "color": colour, "lw": 1.0, "label": f"{ROUTE_STYLE[base]['label']} ({variant}"}
     return dict(ls="-.", color="C7", label=name)
 DEM_STYLE = dict(fmt="o", ms=3.5, mfc="none", color="k", ecolor="0.5", elinewidth=0.8, capsize=0)

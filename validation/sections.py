@@ -309,7 +309,9 @@ def base_handoff(results: dict[str, Any], out_dir: Path) -> tuple[str, str]:
                  "Delaunay gap over glued and trapped spheres; <code>n_trapped_mean</code>, "
                  "<code>u_trapped</code>: the averaging window's mean number and down-slope velocity of the "
                  "trapped spheres (w = 0.1 d profile). EKT with the effective ψ is the DEM-boundary variant "
-                 "<code>trapped-base psi</code> (Richman's base conditions otherwise unchanged).</p>"
+                 "<code>full_pressure top, trapped-base psi</code>, beside <code>full_pressure top</code> "
+                 "(the same top closure, the glued layer's ψ; Richman's base conditions otherwise unchanged; "
+                 "the printed top has no steady state at most paper cases, whatever the base).</p>"
                  + report.table_html(prows, _cols(prows, ("scenario", "n_glued", "n_trapped", "n_trapped_mean",
                                                           "gap_glued", "gap_effective", "psi_glued",
                                                           "psi_effective", "u_trapped"))))

@@ -214,18 +214,21 @@ MEASURED_BC_ROUTES = ("bvp", "fipy")
 
 def dem_bc_changes(top: dict[str, Any] | None, base: dict[str, Any] | None) -> dict[str, dict[str, Any]]:
     """The model changes of the DEM-boundary variants, by name: "full_pressure top" (where the
-    FiPy route supports it), "DEM base" (u_b, Q_b imposed), "trapped-base psi" (Richman's base with
-    the measured base plane's gap, glued plus trapped spheres), "DEM top" (the measured closure)
-    and "DEM top+base"."""
+    FiPy route supports it), "DEM base" (u_b, Q_b imposed), "full_pressure top, trapped-base psi"
+    (that top, and Richman's base with the measured base plane's gap, glued plus trapped spheres),
+    "DEM top" (the measured closure) and "DEM top+base"."""
     variants: dict[str, dict[str, Any]] = {}
     if supports_measured_top():  # the closure that relaxes to states of the paper's shape
         variants["full_pressure top"] = dict(top="full_pressure")
     if base:
         variants["DEM base"] = dict(base="measured", u_b_measured=float(base["u_b"]), Q_b_measured=float(base["Q_b"]))
-    if base and base.get("edge_gap_effective") is not None:
-        # Richman's base, with the bumpiness of the base plane as the flow leaves it: the glued
-        # spheres and the flowing ones trapped among them (`harness.dem.base_plane`)
-        variants["trapped-base psi"] = dict(edge_gap=float(base["edge_gap_effective"]))
+    if base and base.get("edge_gap_effective") is not None and supports_measured_top():
+        # Richman's base with the bumpiness of the base plane as the flow leaves it, the glued
+        # spheres and the flowing ones trapped among them (`harness.dem.base_plane`), beside
+        # "full_pressure top" (the same top closure, where steady states exist; the printed top
+        # has none at most paper cases, whatever the base)
+        variants["full_pressure top, trapped-base psi"] = dict(top="full_pressure",
+                                                               edge_gap=float(base["edge_gap_effective"]))
     if top and supports_measured_top():
         variants["DEM top"] = dict(top="measured", top_measured=dict(top))
         if base:
@@ -253,7 +256,7 @@ def with_dem_boundaries(cache: Cache, sid: str, model: EKTModel, top: dict[str, 
                         for r in routes})
             continue
         for route in routes:
-            stage = f"{route}_{name.replace('+', '_').replace(' ', '_')}".replace("DEM_", "dem_")
+            stage = f"{route}_{name.replace('+', '_').replace(',', '').replace(' ', '_')}".replace("DEM_", "dem_")
             out[f"{route} ({name})"] = guard(stage, sid, lambda: solve_route(
                 cache, sid, stage, route, m, cfg.options(route), cfg, cache_only), cfg.log)
     return out

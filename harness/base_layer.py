@@ -180,3 +180,34 @@ def continue_stream(layer: BaseLayer) -> np.random.Generator:
     rng = np.random.default_rng()
     rng.bit_generator.state = layer.rng_state
     return rng
+
+
+def n_base_for_gap(target: float, lx: float, ly: float, walls: bool = False, seed: int = 1) -> tuple[int, float]:
+    """The number of glued spheres whose generated layer (`generate` with this tile and seed)
+    comes closest to the mean edge gap ``target`` (d), and the gap it reaches: a bisection on n
+    (the gap falls as n grows, with a scatter of ~0.01 d from one random layout to the next),
+    then the best of the seven n around it. What a scene that states a target gap needs.
+
+    >>> n, gap = n_base_for_gap(0.4, 20.0, 10.0)
+    >>> 120 <= n <= 135 and abs(gap - 0.4) < 0.02
+    True
+    """
+    if not (0.0 < target < 1.0):
+        raise ValueError(f"target gap must be in (0, 1) d (a gap of d lets a sphere fall through); got {target!r}")
+    area = lx * ly
+
+    def gap(n: int) -> float:
+        return _generate(int(n), float(lx), float(ly), bool(walls), int(seed)).mean_edge_gap
+
+    # a hexagonal layer of spacing d + l holds (2/√3) A/(d + l)² spheres; random ones need ~10 % more
+    lo = max(3, int(0.8 * 2 / math.sqrt(3) * area / (1 + target) ** 2))
+    hi = max(lo + 1, int(1.5 * 2 / math.sqrt(3) * area / (1 + target) ** 2))
+    while gap(lo) < target and lo > 3:
+        lo = max(3, lo // 2)
+    while gap(hi) > target and hi < 4 * area:
+        hi *= 2
+    while hi - lo > 1:
+        mid = (lo + hi) // 2
+        lo, hi = (mid, hi) if gap(mid) > target else (lo, mid)
+    best = min(range(max(3, lo - 3), hi + 4), key=lambda n: (abs(gap(n) - target), n))
+    return best, gap(best)

@@ -133,3 +133,18 @@ def test_ekt_uses_the_scenes_own_base(sid, paper_gap):
 def test_psi_source_is_checked():
     with pytest.raises(ValueError, match="psi must be one of measured, printed"):
         SCENES[0].model(psi="paper")
+
+
+def test_a_target_gap_gives_the_number_of_glued_spheres_that_reaches_it(capsys):
+    """`harness scenarios --base-for-gap`: the paper's 0.4 d on the matrix tile; the answer is
+    the best of its neighbours (the gap falls with n, with a ~0.01 d scatter between layouts)."""
+    from harness.cli import main
+
+    assert main(["scenarios", "--base-for-gap", "0.4", "--json"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    n = out["n_base"]
+    gaps = {k: base_layer._generate(k, 20.0, 10.0, False, 1).mean_edge_gap for k in range(n - 3, n + 4)}
+    assert out["mean_edge_gap"] == gaps[n] and abs(gaps[n] - 0.4) == min(abs(g - 0.4) for g in gaps.values())
+    assert abs(out["mean_edge_gap"] - 0.4) < 0.02 and out["psi"] == pytest.approx(math.asin(1.4 / 2), abs=0.02)
+    assert main(["scenarios", "--base-for-gap", "1.2"]) == 2
+    assert "target gap must be in (0, 1) d" in capsys.readouterr().err

@@ -22,10 +22,36 @@ def register(sub) -> None:
                    f"directories of ${sc_mod.USER_SCENARIOS_ENV})")
     p.add_argument("--variants", action="store_true", help="also list the scene variants (validation/scenarios/variants)")
     p.add_argument("--template", action="store_true", help="print a valid, commented scene file to start your own from")
+    p.add_argument("--base-for-gap", type=float, default=None, metavar="L",
+                   help="print the number of glued spheres whose generated layer comes closest to the mean edge "
+                   "gap L (d) on the tile --tile (with --walls: between sidewalls), and the gap it reaches")
+    p.add_argument("--tile", default="20x10", metavar="LXxLY", help="basal tile for --base-for-gap (default 20x10)")
+    p.add_argument("--walls", action="store_true", help="--base-for-gap between sidewalls (y not periodic)")
+    p.add_argument("--seed", type=int, default=1, help="layout seed for --base-for-gap (default 1)")
     p.set_defaults(func=run)
 
 
+def _base_for_gap(args: argparse.Namespace) -> int:
+    from harness import base_layer
+
+    try:
+        lx, ly = (float(v) for v in args.tile.lower().split("x"))
+    except ValueError:
+        raise ValueError(f"--tile must be LXxLY in d, e.g. 20x10; got {args.tile!r}") from None
+    if not (lx > 0 and ly > 0):
+        raise ValueError(f"--tile sides must be > 0 d; got {args.tile!r}")
+    n, gap = base_layer.n_base_for_gap(args.base_for_gap, lx, ly, args.walls, args.seed)
+    out = {"n_base": n, "mean_edge_gap": gap, "psi": base_layer.psi_of_gap(gap), "target": args.base_for_gap,
+           "lx": lx, "ly": ly, "sidewalls": args.walls, "seed": args.seed}
+    print(json.dumps(out) if args.json else
+          f"n_base = {n}: mean edge gap {gap:.3f} d (target {args.base_for_gap:g}), psi {out['psi']:.3f} rad "
+          f"on {lx:g} x {ly:g} d{' between sidewalls' if args.walls else ''}, seed {args.seed}")
+    return 0
+
+
 def run(args: argparse.Namespace) -> int:
+    if args.base_for_gap is not None:
+        return _base_for_gap(args)
     if args.template:
         print(sc_mod.TEMPLATE, end="")
         return 0

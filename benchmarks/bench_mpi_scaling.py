@@ -41,22 +41,16 @@ from harness.dem import cost, fidelity
 from harness.dem.contact import ContactParameters
 from harness.dem.lammps import LammpsEngine
 
+import bench_lammps  # noqa: E402 - the sibling benchmark's scene build and warm-up
+
 OUT = Path(__file__).resolve().parent / "results" / "mpi_scaling.json"
 
 
 def prepare(engine, sc, fid_name, contact, t_warm, root: Path) -> tuple[Path, Path, float]:
-    """Build the scene and run it tilted for ``t_warm`` (untimed): (script, checkpoint, wall s)."""
-    d = root / "warm"
-    (d / "segments").mkdir(parents=True, exist_ok=True)
-    script = d / engine.script_name
-    engine.write_script(script, sc, fid_name, contact)
-    ck = d / f"warm{engine.checkpoint_suffix}"
-    ctl = {"segment": "warm", "action": "build", "theta_deg": sc.theta, "t_end": t_warm, "log_dt": 0.2,
-           "progress_s": 1e9, "energy_csv": str(d / "w.csv"), "status_json": str(d / "w.json"), "save": str(ck)}
+    """Build the scene and run it tilted for ``t_warm`` (untimed, `bench_lammps.prepare`):
+    (script, checkpoint, wall s)."""
     t0 = time.monotonic()
-    res = engine.run_segment(script, ctl, d, d / "run.log", None, None)
-    if not res.ok:
-        raise RuntimeError(f"warm-up: {res.failure}: {res.message}")
+    script, ck = bench_lammps.prepare(engine, sc, fid_name, contact, t_warm, root)
     return script, ck, time.monotonic() - t0
 
 

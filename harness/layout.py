@@ -31,6 +31,8 @@ VARIANTS_DIR = "variants"
 RESUME_DIR = "dem_resume"
 #: The committed existence maps (`validation/bvp_existence.py`, `validation/bvp_vs_fipy.py`).
 EXISTENCE_DIR = RESULTS_DIR
+#: Every verified steady state the BVP's top-down scan finds per case (`validation/bvp_states_map.py`).
+BVP_STATES = RESULTS_DIR / "bvp_states.csv"
 #: The fitted parameter sets of the μ(I) and NGF baselines.
 BASELINE_PARAMS = RESULTS_DIR / "baseline_params.json"
 #: The FiPy verdict table (`validation/fipy_verdicts.py`).

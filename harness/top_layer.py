@@ -21,6 +21,17 @@ nuT_over_0039 = nu_t T_t / 0.039, p_over_0039 = p_t / 0.039, s_over_ptan = s_t /
 s_over_nuTtan = s_t / (nu_t T_t tan theta), Q_over_eq38 = Q_t / (-nu_t T_t^3/2 tan^2 theta); their
 errors by first-order propagation with independent inputs. Sign: Q > 0 upward (eq. 24), so eq. 38
 says energy flows *down* out of the ballistic layer.
+
+**In balance** (`balance_at`): the top is not a boundary with its own interaction (nothing
+touches the flow there), so the coarse-grained fields obey the steady balances at every width
+w; the layer above z_t must be carried and fed through the plane z_t:
+
+    s_t = sin θ m_t,   σ_zz,t = cos θ m_t,   m_t = ∫_{z_t} ν dz        (eqs. 18–19, no sidewalls)
+    Q_t = −∫_{z_t} (s u′ − Γ) dz                                            (eq. 20, no flux above)
+
+with s u′ − Γ the profile's ``prod − Gamma``. `width_ladder` evaluates the ``pressure``
+placement and these balances at each CG width, so a reader sees how far the values handed to
+the ``measured`` top closure move with w and whether they hold the balances.
 """
 
 from __future__ import annotations
@@ -100,6 +111,78 @@ def values_at(profile: Mapping[str, Any], z_t: float, theta_deg: float) -> dict[
     out["Q_over_eq38"], out["Q_over_eq38_se"] = _ratio(Q, Q_e, d38, d38_e)
     out["T_anisotropy"] = out["Tzz_t"] / out["Txx_t"] if out["Txx_t"] else float("nan")
     return out
+
+
+def _above(z: np.ndarray, f: np.ndarray, z_t: float) -> float:
+    """∫_{z_t}^{z_max} f dz by the trapezoid rule, with f interpolated at z_t."""
+    keep = z > z_t
+    zz = np.concatenate([[z_t], z[keep]])
+    ff = np.concatenate([[np.interp(z_t, z, f)], f[keep]])
+    ok = np.isfinite(ff)
+    return float(np.trapezoid(np.where(ok, ff, 0.0), zz))
+
+
+def balance_at(profile: Mapping[str, Any], z_t: float, theta_deg: float, sidewalls: bool = False) -> dict[str, float]:
+    """The balances of the layer above ``z_t`` (module docstring): ``m_t``, ``s_t_balance``,
+    ``szz_t_balance``, ``Q_t_balance`` and the kernel values' ratios to them (``s_t_over_balance``,
+    ``szz_t_over_balance``, ``Q_t_minus_balance``). With ``sidewalls`` the wall friction also carries
+    the layer: the shear balance is not evaluated (NaN). Errors: ``Q_t_balance_se`` = ∫ se dz of
+    the source (fully correlated points, an upper bound).
+
+    >>> import numpy as np
+    >>> z = np.linspace(0.0, 20.0, 2001)
+    >>> nu = np.full_like(z, 0.5)                              # a uniform layer up to z = 20
+    >>> th = np.radians(26.0)
+    >>> prof = {"z": z, "nu": nu, "s": np.sin(th) * 0.5 * (20.0 - z), "szz": np.cos(th) * 0.5 * (20.0 - z),
+    ...         "Qz": np.zeros_like(z), "prod": np.zeros_like(z), "Gamma": np.zeros_like(z)}
+    >>> b = balance_at(prof, 10.0, 26.0)
+    >>> round(b["m_t"], 6), round(b["s_t_over_balance"], 6), round(b["szz_t_over_balance"], 6)
+    (5.0, 1.0, 1.0)
+    """
+    z = _arr(profile, "z")
+    nu = _arr(profile, "nu")
+    th = math.radians(theta_deg)
+    nan = float("nan")
+    out = {"m_t": nan, "s_t_balance": nan, "szz_t_balance": nan, "Q_t_balance": nan, "Q_t_balance_se": nan,
+           "s_t_over_balance": nan, "szz_t_over_balance": nan, "Q_t_minus_balance": nan}
+    if not math.isfinite(z_t):
+        return out
+    m = _above(z, nu, z_t)
+    out["m_t"] = m
+    out["szz_t_balance"] = m * math.cos(th)
+    if "szz" in profile:
+        out["szz_t_over_balance"] = float(np.interp(z_t, z, _arr(profile, "szz"))) / out["szz_t_balance"]
+    if not sidewalls:
+        out["s_t_balance"] = m * math.sin(th)
+        out["s_t_over_balance"] = float(np.interp(z_t, z, _arr(profile, "s"))) / out["s_t_balance"]
+    if "prod" in profile and "Gamma" in profile:
+        src = _arr(profile, "prod") - _arr(profile, "Gamma")
+        out["Q_t_balance"] = -_above(z, src, z_t)
+        if "prod_se" in profile and "Gamma_se" in profile:
+            se = np.hypot(_arr(profile, "prod_se"), _arr(profile, "Gamma_se"))
+            out["Q_t_balance_se"] = _above(z, se, z_t)
+        out["Q_t_minus_balance"] = float(np.interp(z_t, z, _arr(profile, "Qz"))) - out["Q_t_balance"]
+    return out
+
+
+#: Widths of the committed profiles (name → w in d), widest first.
+LADDER = (("w1", 1.0), ("w05", 0.5), ("w025", 0.25), ("w01", 0.1))
+
+
+def width_ladder(profiles: Mapping[str, Mapping[str, Any]], theta_deg: float, nu_core: float,
+                 sidewalls: bool = False) -> list[dict[str, Any]]:
+    """One row per CG width present in ``profiles`` (names of `LADDER`): the ``pressure``
+    placement z_t, the values there (`values_at`) and the balances (`balance_at`)."""
+    rows = []
+    for name, w in LADDER:
+        p = profiles.get(name)
+        if p is None or "p" not in p:
+            continue
+        z_t = top_heights(p, nu_core)["pressure"]
+        v = values_at(p, z_t, theta_deg)
+        rows.append({"w": w, **{k: v[k] for k in ("z_t", "nu_t", "T_t", "p_t", "s_t", "s_t_se", "Q_t", "Q_t_se")},
+                     **balance_at(p, z_t, theta_deg, sidewalls)})
+    return rows
 
 
 def top_table(profile: Mapping[str, Any], theta_deg: float, nu_core: float,

@@ -11,10 +11,12 @@ this list, never one below it:
     validation                     validation.*
     CLI                            harness.cli, harness.commands.* (the only layer that knows all)
 
-i.e. continuum ← DEM ← coarse-graining ← validation ← CLI. Every import counts, including
-imports inside functions (they hide cycles from Python but not from the design); only imports
-under ``if TYPE_CHECKING:`` are left out (annotations, never executed). The check is
-made on the syntax trees of the files (``ast``), so it needs no optional dependency.
+i.e. continuum ← DEM ← coarse-graining ← validation ← CLI. Within the DEM layer, the run package
+``harness.dem.run`` keeps an order of its own (``RUN_ORDER``) and is imported through its
+``__init__`` only. Every import counts, including imports inside functions (they hide cycles
+from Python but not from the design); only imports under ``if TYPE_CHECKING:`` are left out
+(annotations, never executed). The check is made on the syntax trees of the files (``ast``), so
+it needs no optional dependency.
 """
 
 from __future__ import annotations
@@ -175,6 +177,36 @@ def test_no_upward_import():
 def test_no_import_cycle():
     cycles = _cycles(GRAPH)
     assert not cycles, "import cycles:\n" + "\n".join(" <-> ".join(c) for c in cycles)
+
+
+#: The run package (one DEM run: state, phases, provenance), its modules lowest first: each imports
+#: only modules listed before it; its ``__init__`` is the front door, the only part of it that
+#: code outside the package imports.
+RUN_PACKAGE = "harness.dem.run"
+RUN_ORDER = ("state", "spec", "result", "progress", "rundir", "stats", "window", "ordering", "start",
+             "provenance", "phases")
+
+
+def test_the_run_package_imports_downward_only():
+    mods = sorted(m for m in MODULES if m.startswith(RUN_PACKAGE + "."))
+    assert mods == sorted(f"{RUN_PACKAGE}.{m}" for m in RUN_ORDER), \
+        f"place each module of {RUN_PACKAGE} in RUN_ORDER in tests/test_architecture.py"
+    # the walker resolves the package's relative imports (`from .state`, `from .. import chunks`)
+    assert {f"{RUN_PACKAGE}.state", "harness.dem.chunks", "harness.dem.steady"} <= GRAPH[f"{RUN_PACKAGE}.window"]
+    bad = []
+    for i, name in enumerate(RUN_ORDER):
+        mod = f"{RUN_PACKAGE}.{name}"
+        for d in sorted(GRAPH[mod]):
+            if d == RUN_PACKAGE or (d.startswith(RUN_PACKAGE + ".") and d.rpartition(".")[2] not in RUN_ORDER[:i]):
+                bad.append(f"{mod} imports {d}")
+    assert not bad, "imports against the order of the run package:\n" + "\n".join(bad)
+
+
+def test_the_run_package_is_entered_by_its_front_door():
+    bad = [f"{m} imports {d}" for m, deps in sorted(GRAPH.items()) if not _prefix_match(m, RUN_PACKAGE)
+           for d in sorted(deps) if d.startswith(RUN_PACKAGE + ".")]
+    assert not bad, f"import {RUN_PACKAGE} itself, not its modules:\n" + "\n".join(bad)
+    assert RUN_PACKAGE in GRAPH["harness.dem"] and RUN_PACKAGE in GRAPH["harness.dem.executor"]
 
 
 def test_the_coarse_graining_key_leaves_out_the_dem_runner():

@@ -104,7 +104,7 @@ def test_an_average_kept_as_chunks_equals_the_average_of_its_snapshots(tmp_path)
         assert 0.5 < np.median(r) < 2.0, (k, np.median(r))
         assert b.attrs["n_snapshots"] == 40 and "combined from 2" in b.attrs["stderr"]
     # the stopping rule sees the same window: core values as from all 40 snapshots
-    from harness.dem.lifecycle import _Run
+    from harness.dem.run.phases import Run as _Run
 
     ref = _run_dir(tmp_path / "ref", 40)  # the same seed: the same 40 snapshots
     r = SimpleNamespace(dir=run)
@@ -131,7 +131,7 @@ def _fake_run(run):
 
 
 def test_a_resumed_window_continues_from_its_chunks_and_restarts_only_when_they_do_not_cover_it(tmp_path):
-    from harness.dem.lifecycle import _Run
+    from harness.dem.run.phases import Run as _Run
     from validation import dem_dataset
 
     run = _run_dir(tmp_path, 12)
@@ -464,3 +464,19 @@ def test_the_window_s_slab_series_survives_its_snapshots(tmp_path):
     # a chunk written before series were kept leaves a gap: no series rather than a partial one
     (next((run / chunks.CHUNK_DIR).iterdir()) / chunks.SERIES).unlink()
     assert dem_dataset.window_series(run) is None
+
+
+def test_an_export_with_a_stride_coarse_grains_every_kth_snapshot_and_records_it(tmp_path):
+    from validation import dem_dataset
+
+    run = _run_dir(tmp_path, 12)
+    (run / "provenance.json").write_text(json.dumps({"scenario": "en0.7-th26", "engine": "yade",
+                                                     "fidelity": {"name": "paper"},
+                                                     "effective_scenario": {"sidewalls": False, "lz": 20.0}}))
+    (run / "status.json").write_text(json.dumps({"status": "ok"}))
+    with pytest.raises(ValueError, match="stride"):
+        dem_dataset.export_run(run, tmp_path / "results", log=lambda m: None, stride=0)
+    entry = dem_dataset.export_run(run, tmp_path / "results", log=lambda m: None, stride=3)
+    e = dem_dataset.load_entry(tmp_path / "results", "paper", "yade", "en0.7-th26")
+    assert e.profiles["w1"].attrs["n_snapshots"] == 4  # snapshots 0, 3, 6, 9 of 12
+    assert json.loads((entry / "manifest.json").read_text())["payload"]["snapshot_stride"] == 3

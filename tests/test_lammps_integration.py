@@ -83,7 +83,7 @@ def test_lammps_reproduces_yades_measured_collisions():
 
 @pytest.fixture(scope="module")
 def smoke_run(tmp_path_factory):
-    from harness.dem.lifecycle import run_scenario
+    from harness.dem.run import run_scenario
     from harness.dem.lammps import LammpsEngine
 
     root = tmp_path_factory.mktemp("lammps-smoke")
@@ -142,7 +142,7 @@ def test_killed_run_resumes_to_the_same_state(smoke_run, tmp_path):
     """A run stopped by its wall-clock limit resumes from its checkpoint (restart + clock in a
     tar): serial LAMMPS is deterministic and the restart keeps the shear history, so the resumed
     run ends in the same state as the uninterrupted one (to rounding of the text dumps)."""
-    from harness.dem.lifecycle import run_scenario
+    from harness.dem.run import run_scenario
     from harness.dem.lammps import LammpsEngine
 
     first = run_scenario("en0.5-th26", "smoke", root=tmp_path, resume=False, engine=LammpsEngine(), progress=False,
@@ -164,7 +164,7 @@ def test_yade_and_lammps_agree_in_core_nu(tmp_path):
     sigma^2 = se_L^2 + se_Y^2 (block standard errors of the core mean), plus 0.01 for the
     different chaotic trajectories of a not yet steady smoke flow (core nu varies by ~0.01
     between seeds at this level)."""
-    from harness.dem.lifecycle import run_scenario
+    from harness.dem.run import run_scenario
     from harness.dem.lammps import LammpsEngine
 
     rl = run_scenario("en0.5-th26", "smoke", root=tmp_path, resume=False, engine=LammpsEngine(), progress=False)
@@ -216,7 +216,7 @@ def test_two_runs_side_by_side_under_the_default_relative_root(tmp_path, monkeyp
 
 @lammps
 def test_a_start_up_failure_is_retried_from_its_checkpoint_and_recorded(tmp_path):
-    from harness.dem.lifecycle import run_scenario
+    from harness.dem.run import run_scenario
     from harness.dem.lammps import LammpsEngine
 
     real = shutil.which("lmp")
@@ -232,7 +232,7 @@ def test_a_start_up_failure_is_retried_from_its_checkpoint_and_recorded(tmp_path
 
 
 def test_a_persistent_start_up_failure_is_retried_a_bounded_number_of_times(tmp_path):
-    from harness.dem.lifecycle import MAX_STARTUP_RETRIES, run_scenario
+    from harness.dem.run import MAX_STARTUP_RETRIES, run_scenario
     from harness.dem.lammps import LammpsEngine
 
     exe = _wrapper(tmp_path, "echo 'mpirun was unable to launch the specified application'; exit 1")
@@ -245,7 +245,7 @@ def test_a_persistent_start_up_failure_is_retried_a_bounded_number_of_times(tmp_
 
 
 def test_an_input_error_is_not_retried_and_its_error_line_is_shown(tmp_path):
-    from harness.dem.lifecycle import run_scenario
+    from harness.dem.run import run_scenario
     from harness.dem.lammps import LammpsEngine
 
     exe = _wrapper(tmp_path, "echo 'ERROR: Cannot open file runs/x/init.data: No such file or directory "
@@ -280,7 +280,7 @@ def test_yade_starts_from_a_lammps_end_state(tmp_path, sid):
     at rest on a loose lattice (KE ~ 8 here, h several d higher). Tolerances: 25 % in KE and
     0.2 d in h, for what one interval changes in this barely settled, collapsing flow (LAMMPS's
     own KE falls ~ 10 % per 0.05 interval at that time)."""
-    from harness.dem.lifecycle import run_scenario
+    from harness.dem.run import run_scenario
     from harness.dem.lammps import LammpsEngine
     from harness.dem.yade import YadeEngine
 
@@ -311,13 +311,64 @@ def test_yade_starts_from_a_lammps_end_state(tmp_path, sid):
 
 
 @lammps
-def test_lammps_cannot_import_a_state_and_says_so(tmp_path):
-    from harness.dem.lifecycle import run_scenario
+def test_lammps_imports_an_exported_state_and_keeps_its_clock(tmp_path):
+    """LAMMPS imports a state (the ``import`` action writes a data file from it), as it would
+    another engine's: here its own end state exported to ``.npz`` (`export_state`). The imported
+    run's clock continues the state's (time and step), and its first logged kinetic energy is the
+    state's within 25 % (one 0.05 (d/g)^1/2 interval of a barely settled, collapsing flow, as for
+    YADE's import above)."""
+    from harness.dem.run import StateStart, run_scenario
     from harness.dem.lammps import LammpsEngine
 
+    r1 = run_scenario("en0.5-th26", TINY, root=tmp_path / "a", engine=LammpsEngine(), progress=False)
+    assert r1.failure is None, r1.message
+    src = tmp_path / "a" / "lammps" / "en0.5-th26" / TINY.name
+    st1 = json.loads((src / "state.json").read_text())
+    e1 = np.loadtxt(src / "energy.csv", delimiter=",", skiprows=1)
+    clock = LammpsEngine().export_state(src / st1["checkpoint"], tmp_path / "x.npz", tmp_path / "xw")
+    r = run_scenario("en0.5-th26", TINY, root=tmp_path / "b", engine=LammpsEngine(), progress=False,
+                     start_from=StateStart(str(tmp_path / "x.npz"), {"engine": "lammps", "exported": True}))
+    assert r.status in ("ok", "not_steady", "ordered") and r.failure is None, r.message
+    d = tmp_path / "b" / "lammps" / "en0.5-th26" / TINY.name
+    e = np.loadtxt(d / "energy.csv", delimiter=",", skiprows=1)
+    prov = json.loads((d / "provenance.json").read_text())
+    assert prov["start_from"]["t"] == pytest.approx(clock["t"]) == pytest.approx(st1["t"])
+    # the first log line is at the step counter's next multiple of the log interval after the state's
+    assert st1["t"] < e[0, 0] <= st1["t"] + TINY.log_dt + 1e-6
+    assert e[0, 4] > e1[-1, 4]  # the step counter continues the state's
+    assert e[0, 1] == pytest.approx(e1[-1, 1], rel=0.25)
+
+
+@lammps
+def test_a_run_starts_from_a_packing_built_from_a_continuum_profile(tmp_path):
+    """`harness.dem.continuum_start`: the glued layer and a packing of a continuum nu(z) moving
+    with u(z) and T(z), imported by LAMMPS, tilted from t = 0. The first logged kinetic energy is
+    the packing's own within 15 % (one 0.05 (d/g)^1/2 interval; the generated state is a flow,
+    not a collapse, so it changes less than a settling state), no sphere escapes, and the
+    provenance names the start."""
+    from harness import scenarios as sc_mod
+    from harness.dem.continuum_start import write_start_state
+    from harness.dem.lammps import LammpsEngine
+    from harness.dem.run import StateStart, run_scenario
+
+    eff = TINY.apply(sc_mod.get("en0.5-th26"))
+    z = np.linspace(1.5, 1.5 + 2.2 * eff.holdup, 60)
+    prof = {"z": z, "nu": np.full_like(z, 0.45), "u": 0.5 * (z - 1.5), "T": np.full_like(z, 0.05)}
+    path = tmp_path / "start.npz"
+    info = write_start_state(eff, prof, path)
+    assert info["n_flowing"] == eff.n_flowing and info["min_distance"] >= 1 - 1e-6
+    a = np.load(path)
+    flow = ~a["fixed"]
+    ke0 = 0.5 * (math.pi / 6) * float((a["vel"][flow] ** 2).sum())
     r = run_scenario("en0.5-th26", TINY, root=tmp_path, engine=LammpsEngine(), progress=False,
-                     start_from=("en0.5-th26", TINY.name), start_engine=_OtherName(LammpsEngine()))
-    assert r.status == "invalid_input" and "cannot import" in r.message
+                     start_from=StateStart(str(path), {"continuum": "synthetic"}))
+    assert r.failure is None, r.message
+    d = tmp_path / "lammps" / "en0.5-th26" / TINY.name
+    e = np.loadtxt(d / "energy.csv", delimiter=",", skiprows=1)
+    prov = json.loads((d / "provenance.json").read_text())
+    assert prov["start_from"] == {"continuum": "synthetic", "t": 0.0}
+    assert e[0, 0] == pytest.approx(TINY.log_dt, abs=0.01)  # tilted flow from t = 0: no settling phase
+    assert e[0, 1] == pytest.approx(ke0, rel=0.15)
 
 
 class _OtherName:
@@ -335,7 +386,7 @@ def test_a_committed_entry_continues_the_same_trajectory_as_its_run(tmp_path):
     """A new session has only the committed data set: a run started from an exported entry's
     checkpoint (``--from-dir``) is the run started from the original run directory, step for step
     (serial LAMMPS is deterministic and the checkpoint is the same file)."""
-    from harness.dem.lifecycle import run_scenario
+    from harness.dem.run import run_scenario
     from harness.dem.lammps import LammpsEngine
     from validation import dem_dataset
 
@@ -374,7 +425,7 @@ def test_a_finish_request_waits_for_the_steady_test_then_ends_the_averaging(tmp_
     its cap of 40 (d/g)^1/2; segments of 2 make the minimum (2) one averaging segment."""
     from harness.dem import fidelity as fid_mod, steady
     from harness.dem.lammps import LammpsEngine
-    from harness.dem.lifecycle import request_finish, run_scenario
+    from harness.dem.run import request_finish, run_scenario
 
     said = []
 
@@ -413,7 +464,7 @@ def test_an_averaging_window_that_drifts_restarts_once_then_is_reported(tmp_path
     enough for the test's 8 blocks."""
     from harness.dem import fidelity as fid_mod, steady
     from harness.dem.lammps import LammpsEngine
-    from harness.dem.lifecycle import run_scenario
+    from harness.dem.run import run_scenario
 
     real = steady.steady_verdict
     monkeypatch.setattr(steady, "steady_verdict", lambda *a, **k: replace(real(*a, **k), steady=True))
@@ -445,7 +496,7 @@ def test_two_mpi_ranks_give_the_one_rank_trajectory(tmp_path):
     import pandas as pd
 
     from harness.dem.lammps import LammpsEngine
-    from harness.dem.lifecycle import run_scenario
+    from harness.dem.run import run_scenario
 
     logs = {}
     for ranks in (1, 2):

@@ -7,7 +7,7 @@ def test_a_resumed_average_without_its_snapshots_starts_its_window_again(tmp_pat
     then describe the same snapshots); with every snapshot there, nothing changes."""
     from types import SimpleNamespace
 
-    from harness.dem.lifecycle import _Run
+    from harness.dem.run.phases import Run as _Run
 
     snap = tmp_path / "snapshots"
     snap.mkdir()

@@ -135,7 +135,7 @@ class LayeringEngine(Engine):
 
 
 def test_a_run_that_crystallizes_is_stopped_and_classified_ordered(tmp_path):
-    from harness.dem.lifecycle import run_scenario
+    from harness.dem.run import run_scenario
 
     fid = ordering_fidelity()
     r = run_scenario("en0.7-th24", fid, root=tmp_path, engine=LayeringEngine(t_order=7.0), progress=False)
@@ -151,7 +151,7 @@ def test_a_run_that_crystallizes_is_stopped_and_classified_ordered(tmp_path):
 
 def test_a_disordered_run_is_not_called_ordered(tmp_path):
     from harness.dem import fidelity as fid_mod
-    from harness.dem.lifecycle import run_scenario
+    from harness.dem.run import run_scenario
 
     fid = fid_mod.get("smoke").with_(settle_t_max=1.0, segment_t=2.0, flow_t_min=4.0, flow_t_max=10.0,
                                      steady_window=4.0, avg_t_min=2.0, avg_t_max=2.0)
@@ -162,7 +162,7 @@ def test_a_disordered_run_is_not_called_ordered(tmp_path):
 def test_an_ordered_run_is_exported_without_profiles_and_listed_in_the_catalog(tmp_path):
     """dem-export keeps an ordered run (records, series, verdicts with the layering checks) and
     the report's catalog lists it under its variant set, with its layering series."""
-    from harness.dem.lifecycle import run_scenario
+    from harness.dem.run import run_scenario
     from validation import dem_dataset, stage_compare
 
     fid = ordering_fidelity()
@@ -195,7 +195,7 @@ def test_a_run_without_snapshots_that_is_not_ordered_is_refused(tmp_path):
 
 
 def test_a_crystallized_run_is_no_start_for_a_continuation(tmp_path):
-    from harness.dem.lifecycle import run_scenario
+    from harness.dem.run import run_scenario
 
     fid = ordering_fidelity()
     eng = LayeringEngine(t_order=7.0)
@@ -233,7 +233,7 @@ class Importer(LayeringEngine):
 
 
 def test_a_cross_engine_start_killed_in_its_first_segment_resumes_from_the_imported_state(tmp_path):
-    from harness.dem.lifecycle import run_scenario
+    from harness.dem.run import run_scenario
 
     fid = ordering_fidelity().with_(flow_t_max=6.0, avg_t_min=2.0, avg_t_max=2.0)
     src = run_scenario("en0.7-th26", fid, root=tmp_path, engine=Exporter(t_order=1e9), progress=False)
@@ -255,7 +255,7 @@ def test_a_run_watched_past_its_ordering_reports_the_episodes_and_the_melting(tm
     for 60 more (d/g)^1/2, to t = 69, and reports the episodes since 9: ordered until the check at
     51, disordered from the check at 53 to the one at 61, ordered again from 63 (a check's state
     holds until the next check): 44 + 6 of 60 ordered."""
-    from harness.dem.lifecycle import run_scenario
+    from harness.dem.run import run_scenario
 
     fid = ordering_fidelity()
     eng = LayeringEngine(t_order=7.0, t_melt=51.0, t_reorder=61.0)
@@ -275,7 +275,7 @@ def test_a_run_watched_past_its_ordering_reports_the_episodes_and_the_melting(tm
 
 
 def test_past_ordering_is_checked():
-    from harness.dem.lifecycle import run_scenario
+    from harness.dem.run import run_scenario
 
     r = run_scenario("en0.7-th24", ordering_fidelity(), root="/nonexistent", engine=LayeringEngine(7.0),
                      progress=False, past_ordering=-1.0)

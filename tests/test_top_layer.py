@@ -103,3 +103,43 @@ def test_nu_fraction_top_is_where_nu_has_that_value(h, nu0, T0, frac):
     zp = top_heights(prof, nu_core=nu0)["pressure"]
     if math.isfinite(zp):
         assert values_at(prof, zp, TH)["p_over_0039"] == pytest.approx(1.0, abs=1e-3)
+
+
+def test_the_committed_top_values_hold_the_momentum_balance_of_the_layer_above():
+    """Engine-free, on every committed paper-level entry without sidewalls: at the p = 0.039
+    placement of the w = 1 d profile, s_t and sigma_zz_t equal the weight of the layer above
+    (sin/cos theta x its hold-up). The top has no boundary interaction, so the CG balance holds
+    at any w; tolerance 15 %: the spread measured over the nine paper scenes is 0.92-1.08, where
+    the layer above holds a hold-up of ~0.04 and its stresses have relative s.e. of 3-6 %."""
+    import glob
+    import pandas as pd
+    from harness import layout, top_layer as tl
+
+    n = 0
+    for d in sorted(glob.glob(str(layout.RESULTS_DIR / "dem_paper" / "lammps" / "en*-th2?"))):
+        p = pd.read_csv(f"{d}/profiles_w1.csv")
+        theta = float(d.rsplit("-th", 1)[1])
+        z = p["z"].to_numpy()
+        nu_core = float(p["nu"][(z > 5) & (z < 10)].mean())
+        rows = tl.width_ladder({"w1": p}, theta, nu_core)
+        assert len(rows) == 1 and rows[0]["w"] == 1.0
+        r = rows[0]
+        assert abs(r["s_t_over_balance"] - 1) < 0.15, (d, r)
+        assert abs(r["szz_t_over_balance"] - 1) < 0.15, (d, r)
+        n += 1
+    assert n >= 9
+
+
+def test_balance_at_refuses_the_shear_balance_with_sidewalls_and_catches_a_wrong_stress():
+    import numpy as np
+    from harness import top_layer as tl
+
+    z = np.linspace(0.0, 20.0, 401)
+    th = np.radians(28.0)
+    prof = {"z": z, "nu": np.full_like(z, 0.5), "s": 1.1 * np.sin(th) * 0.5 * (20.0 - z),
+            "szz": np.cos(th) * 0.5 * (20.0 - z), "Qz": np.zeros_like(z)}
+    b = tl.balance_at(prof, 12.0, 28.0)
+    assert abs(b["s_t_over_balance"] - 1.1) < 1e-9  # a 10 % error in s is seen as 10 %
+    assert np.isnan(b["Q_t_balance"])  # no prod/Gamma columns: no energy balance claimed
+    w = tl.balance_at(prof, 12.0, 28.0, sidewalls=True)
+    assert np.isnan(w["s_t_balance"]) and abs(w["szz_t_over_balance"] - 1) < 1e-9

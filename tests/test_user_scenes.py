@@ -126,7 +126,7 @@ def test_a_user_scene_round_trip_with_the_real_engine(tmp_path):
 
 
 def test_the_runs_core_values_name_their_estimator():
-    from harness.dem.lifecycle import RunResult, slab_labelled
+    from harness.dem.run import RunResult, slab_labelled
 
     core = slab_labelled({"u_b": 1.09, "T_core": 0.0977})
     assert core["u_b"] == core["slab_u_b"] == 1.09 and core["slab_T_core"] == 0.0977  # added, not renamed

@@ -577,6 +577,18 @@ def test_claim_5_names_the_sidewall_runs_that_gave_no_profile():
         "reproduced"
 
 
+def test_claim_5_needs_one_mu_w_for_every_scene_within_errors():
+    # each value near 0.15 (within 0.03) but 0.13 and 0.17 are 4 s.e. apart (s.e. 0.005):
+    # chi^2 = 32 on 1 dof, p ~ 1e-8 < 0.01, so "independent of e_n and theta" fails
+    fits = [{"scenario": "a", "mu_w": 0.13, "mu_w_se": 0.005}, {"scenario": "b", "mu_w": 0.17, "mu_w_se": 0.005}]
+    row = claims.claim_wall_friction({"fidelity": "paper", "sidewall_runs": [], "wall_fits": fits})
+    assert row["verdict"] == "not reproduced" and "differs between scenes beyond its errors" in row["evidence"]
+    # the same values with s.e. 0.02 are one constant (chi^2 = 2, p = 0.16) and near 0.15: reproduced
+    fits = [dict(f, mu_w_se=0.02) for f in fits]
+    row = claims.claim_wall_friction({"fidelity": "paper", "sidewall_runs": [], "wall_fits": fits})
+    assert row["verdict"] == "reproduced" and "one μ_w for every e_n and θ within errors" in row["evidence"]
+
+
 def test_sidewall_variants_are_named_in_claims_5_and_6b_but_never_counted():
     """A variant's μ_w or oscillation outcome is evidence shown beside the claim; the verdict is
     the main set's alone (a variant answers a side question, it does not stand in for a scene)."""

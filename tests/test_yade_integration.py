@@ -454,3 +454,29 @@ def test_the_floor_holds_a_sphere_far_downstream_after_a_load(tmp_path, walls):
     # resting on the floor: centre 0.5 d above it, less the static overlap m g / k_n (< 1e-3 d here)
     for mode in ("tiled", "legacy"):
         assert out[mode]["z"] == pytest.approx(0.5, abs=0.01), (mode, out)
+
+
+def test_a_yade_run_starts_from_a_packing_built_from_a_continuum_profile(tmp_path):
+    """The continuum start (`harness.dem.continuum_start`) on the second engine: YADE imports the
+    glued layer and the packing, tilted from t = 0; its first logged kinetic energy is the
+    packing's within 15 % (one log interval of a flowing, not collapsing, state), nothing
+    escapes, and the provenance names the start."""
+    from harness.dem.continuum_start import write_start_state
+    from harness.dem.run import StateStart
+
+    eff = TINY.apply(sc_mod.get("en0.5-th26"))
+    z = np.linspace(1.5, 1.5 + 2.2 * eff.holdup, 60)
+    prof = {"z": z, "nu": np.full_like(z, 0.45), "u": 0.5 * (z - 1.5), "T": np.full_like(z, 0.05)}
+    path = tmp_path / "start.npz"
+    write_start_state(eff, prof, path)
+    a = np.load(path)
+    flow = ~a["fixed"]
+    ke0 = 0.5 * (math.pi / 6) * float((a["vel"][flow] ** 2).sum())
+    r = run_scenario("en0.5-th26", TINY, root=tmp_path, progress=False,
+                     start_from=StateStart(str(path), {"continuum": "synthetic"}))
+    assert r.failure is None and r.status in ("ok", "not_steady", "ordered"), r.message
+    d = tmp_path / "yade" / "en0.5-th26" / TINY.name
+    e = np.loadtxt(d / "energy.csv", delimiter=",", skiprows=1)
+    assert json.loads((d / "provenance.json").read_text())["start_from"] == {"continuum": "synthetic", "t": 0.0}
+    assert e[0, 0] == pytest.approx(TINY.log_dt, abs=1e-3)  # the first log interval: tilted flow from t = 0
+    assert e[0, 1] == pytest.approx(ke0, rel=0.15)

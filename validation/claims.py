@@ -199,12 +199,55 @@ def claim_wall_friction(results: Results) -> dict[str, str]:
                         "the flow crystallized into sliding layers and was not averaged)")
         return _row("5", claim, "no sidewall DEM run" + var, "not tested", "no DEM profile with sidewalls")
     ev = "; ".join(f"{f['scenario']}" + (f" ({f['level']}, {f['engine']})" if f.get("level") else "")
-                   + f": μ_w = {f['mu_w']:.3f} ± {f['mu_w_se']:.3f}" for f in fits) + var
+                   + f": μ_w = {f['mu_w']:.3f} ± {f['mu_w_se']:.3f}"
+                   + (f" (on s/σ_zz: {f['mu_w_szz']:.3f} ± {f['mu_w_szz_se']:.3f})" if "mu_w_szz" in f else "")
+                   for f in fits) + var
     mus = np.array([f["mu_w"] for f in fits], float)
     ses = np.array([f["mu_w_se"] for f in fits], float)
-    ok = bool(np.all(np.abs(mus - 0.15) <= np.maximum(2 * ses, 0.03)))
+    near = bool(np.all(np.abs(mus - 0.15) <= np.maximum(2 * ses, 0.03)))
+    const = wall_friction_constancy(mus, ses)
+    ev += "; " + const["text"]
+    szz = [f for f in fits if "mu_w_szz" in f]
+    if len(szz) == len(fits):  # the same test on s/σ_zz, the normal stress eqs. 18-19 balance
+        cz = wall_friction_constancy(np.array([f["mu_w_szz"] for f in szz], float),
+                                     np.array([f["mu_w_szz_se"] for f in szz], float))
+        ev += "; on s/σ_zz: " + cz["text"]
+    ok = near and const["constant"] is not False
     return _row("5", claim, ev, "reproduced" if ok else "not reproduced",
-                "each fitted μ_w within max(2 s.e., 0.03) of 0.15 (0.03 = the paper's visual fit precision)")
+                "each fitted μ_w (eq. 51 on s/p, intercept tan θ, as printed) within max(2 s.e., 0.03) of 0.15 "
+                "(0.03 = the paper's visual fit precision), and, with two or more scenes, one constant μ_w "
+                "for every e_n and θ (χ² of the weighted mean, p ≥ 0.01)")
+
+
+def wall_friction_constancy(mus: np.ndarray, ses: np.ndarray) -> dict[str, Any]:
+    """Whether fitted μ_w of several scenes are one constant within their standard errors.
+
+    The weighted mean μ̄ = Σ μ_i/σ_i² / Σ 1/σ_i², χ² = Σ ((μ_i − μ̄)/σ_i)² on n − 1 degrees of
+    freedom and its p-value; ``constant`` is None for fewer than two scenes.
+
+    >>> r = wall_friction_constancy(np.array([0.15, 0.16]), np.array([0.01, 0.01]))
+    >>> round(r["mean"], 3), round(r["chi2"], 2), r["constant"]
+    (0.155, 0.5, True)
+    >>> wall_friction_constancy(np.array([0.10, 0.20]), np.array([0.01, 0.01]))["constant"]
+    False
+    """
+    from scipy.stats import chi2
+
+    ok = np.isfinite(mus) & np.isfinite(ses) & (ses > 0)
+    mus, ses = mus[ok], ses[ok]
+    if mus.size < 2:
+        return {"constant": None, "text": "constancy over e_n and θ not tested (fewer than two scenes with μ_w)"}
+    wts = 1.0 / ses**2
+    mean = float(np.sum(wts * mus) / np.sum(wts))
+    c2 = float(np.sum(((mus - mean) / ses) ** 2))
+    dof = int(mus.size - 1)
+    pval = float(chi2.sf(c2, dof))
+    const = pval >= 0.01
+    return {"constant": const, "mean": mean, "mean_se": float(np.sqrt(1.0 / np.sum(wts))), "chi2": c2, "dof": dof,
+            "p": pval, "text": (f"{mus.size} scenes: weighted mean {mean:.3f} ± {np.sqrt(1.0 / np.sum(wts)):.3f}, "
+                                f"χ²/dof = {c2:.1f}/{dof} (p = {pval:.2g}): "
+                                + ("one μ_w for every e_n and θ within errors" if const
+                                   else "μ_w differs between scenes beyond its errors"))}
 
 
 def claim_dem_range(results: Results) -> dict[str, str]:

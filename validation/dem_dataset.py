@@ -150,15 +150,15 @@ def _lay_row(lay) -> dict:
     return {k: d[k] for k in ("psi", "spacing", "n_core", "ordered")}
 
 
-def coarse_grain_run(run_dir: str | Path, sidewalls: bool, lz: float) -> dict[str, pd.DataFrame]:
+def coarse_grain_run(run_dir: str | Path, sidewalls: bool, lz: float, stride: int = 1) -> dict[str, pd.DataFrame]:
     """CG profiles of a run's averaging window at the widths of `WIDTHS` (paper Sec. 2.2), as
     DataFrames: of its snapshots, or, where they were not kept, of its partial averages
     (`harness.dem.chunks`, written by `reduce_to_chunk`) and the snapshots after them, combined
     (`harness.cg.combine.combine_frames`). Each frame's ``attrs`` carry the CG summary (base
-    scalars included)."""
-    from harness.cg.combine import combine_frames
-
+    scalars included). ``stride``: every stride-th snapshot of the window (sidewall runs: a yz CG
+    of 10⁴ spheres costs ~25 s a snapshot)."""
     parts, snaps = window(run_dir)
+    snaps = snaps[::max(1, int(stride))]
     if not parts and not snaps:
         raise RuntimeError(f"no snapshots in {run_dir}")
     axis = "yz" if sidewalls else "z"
@@ -166,6 +166,11 @@ def coarse_grain_run(run_dir: str | Path, sidewalls: bool, lz: float) -> dict[st
     if snaps:
         frames.append(_coarse_grain(snaps, axis, lz, parts[0].meta()["grids"] if parts else None)[0])
     return _combine_widths(frames)
+
+
+#: Widths computed for a spanwise-averaged (yz, sidewall) run: the ladder's w = 0.5 and 0.25 d
+#: serve the sharp base values handed to EKT, which only the no-sidewall scenes have.
+YZ_WIDTHS = ("w1", "w1_raw", "w01")
 
 
 def _chunk_frames(parts) -> list[dict[str, pd.DataFrame]]:
@@ -197,8 +202,9 @@ def _coarse_grain(snaps: list[Path], axis: str, lz: float, grids: dict | None = 
         h = compare.free_surface(w1["z"].to_numpy(), w1["nu"].to_numpy())
         top = min(lz, (h if math.isfinite(h) else lz) + 3.0)
         g = dict(g, w01=[0.0, top, int(top / 0.05) + 1])
-    frames = {"w1": w1, "w1_raw": at("w1_raw", g.get("w1_raw")), "w01": at("w01", g["w01"]),
-              "w05": at("w05", g.get("w05", g["w01"])), "w025": at("w025", g.get("w025", g["w01"]))}
+    frames = {"w1": w1, "w1_raw": at("w1_raw", g.get("w1_raw")), "w01": at("w01", g["w01"])}
+    if axis != "yz":
+        frames.update(w05=at("w05", g.get("w05", g["w01"])), w025=at("w025", g.get("w025", g["w01"])))
     used = {k: [float(f.attrs["zmin"]), float(f.attrs["zmax"]), len(f)] for k, f in frames.items()}
     return frames, used
 
@@ -223,7 +229,7 @@ def _scene_of(run_dir: Path) -> dict:
     starts), the ``effective_scenario`` of an earlier provenance.json, or the scene of the LAMMPS
     input sidecar (runs started before scene.json was written)."""
     from harness.dem.lammps.engine import SCENE_SIDECAR
-    from harness.dem.lifecycle import SCENE_FILE
+    from harness.dem.run import SCENE_FILE
 
     for name, key in ((SCENE_FILE, None), ("provenance.json", "effective_scenario"), (SCENE_SIDECAR, "scenario")):
         try:
@@ -478,12 +484,17 @@ def filed_id(prov: dict[str, Any]) -> tuple[str, dict[str, Any] | None]:
     return hits[0], {"scenario_in_provenance": sid, "filed_as": hits[0], "why": why}
 
 
-def export_run(run_dir: str | Path, dest: str | Path = RESULTS_DIR, log: Callable[[str], None] = print) -> Path:
+def export_run(run_dir: str | Path, dest: str | Path = RESULTS_DIR, log: Callable[[str], None] = print,
+               stride: int = 1) -> Path:
     """Export the finished run in ``run_dir`` to ``dest/dem_<fidelity>/<engine>/<scenario>/``.
 
+    ``stride``: coarse-grain every stride-th snapshot of the averaging window (recorded in the
+    manifest as ``snapshot_stride``; the standard errors are those of the subsample).
     Raises ValueError naming the file when the run is not finished (no provenance/status) or
     has no snapshots to coarse-grain.
     """
+    if not (isinstance(stride, int) and stride >= 1):
+        raise ValueError(f"stride must be an integer >= 1; got {stride!r}")
     run_dir = Path(run_dir)
     try:
         prov = json.loads((run_dir / "provenance.json").read_text())
@@ -510,9 +521,11 @@ def export_run(run_dir: str | Path, dest: str | Path = RESULTS_DIR, log: Callabl
         elif any(parts_snaps := window(run_dir)):
             parts, snaps = parts_snaps
             kept = f" and {len(parts)} partial average(s) of {sum(c.n for c in parts)}" if parts else ""
-            log(f"dem-export {engine}/{sid}/{fid}: coarse-graining {len(snaps)} snapshots{kept} at w = 1, "
-                "1 (eq. 17), 0.5, 0.25, 0.1")
-            profiles = coarse_grain_run(run_dir, bool(eff.get("sidewalls", False)), float(eff.get("lz", 60.0)))
+            side = bool(eff.get("sidewalls", False))
+            log(f"dem-export {engine}/{sid}/{fid}: coarse-graining {len(snaps[::stride])} snapshots"
+                + (f" (every {stride}th of {len(snaps)})" if stride > 1 else "") + f"{kept} at w = 1, 1 (eq. 17), "
+                + ("0.1 (spanwise averaged)" if side else "0.5, 0.25, 0.1"))
+            profiles = coarse_grain_run(run_dir, side, float(eff.get("lz", 60.0)), stride)
             cg = combined_cg_code(parts, bool(snaps))
             names = write_profiles(stage, profiles)
         elif status.get("status") != "ordered":
@@ -560,7 +573,8 @@ def export_run(run_dir: str | Path, dest: str | Path = RESULTS_DIR, log: Callabl
         payload = {"scenario": sid, "engine": engine, "fidelity": fid, "status": status.get("status"),
                    "run_dir": str(run_dir), "cg_code": cg, "checkpoint": checkpoint,
                    "n_snapshots": int(profiles["w1"].attrs["n_snapshots"]) if profiles else 0,
-                   "widths": {k: v[:2] for k, v in WIDTHS.items()}}
+                   "widths": {k: v[:2] for k, v in WIDTHS.items() if k in profiles or not profiles},
+                   "snapshot_stride": stride}
         write_manifest(stage, entry_key(prov, cg), payload, names)
         os.chmod(stage, 0o755)
         old = None
@@ -753,6 +767,16 @@ def window_drift(e: pd.DataFrame | None, t_end: float | None, t_averaged: float 
             "avg_window_verdict": v["verdict"], "avg_ke_tau": rec.get("tau")}
 
 
+
+def _start_label(src: dict, engine: str) -> str:
+    """How an entry's run started, in words: rest, another run's end state, or a continuum solution."""
+    if not src:
+        return "rest"
+    if src.get("continuum"):
+        return f"continuum {src['continuum']} ({src.get('top')} top, h = {float(src.get('h') or 0):.1f})"
+    return f"{src.get('engine', engine)} {src.get('scenario')}/{src.get('fidelity')} at t = {float(src.get('t', 0)):.0f}"
+
+
 def catalog(results_root: str | Path = RESULTS_DIR) -> dict[str, Any]:
     """Every committed entry (and every variant's) as report rows, plus the layering series.
 
@@ -778,8 +802,7 @@ def catalog(results_root: str | Path = RESULTS_DIR) -> dict[str, Any]:
             src = prov.get("start_from") or {}
             t_ok = _slab_T_valid(core, prov)
             rows.append({"set": name, "level": fid, "engine": eng, "scenario": sid, "status": st.get("status"),
-                         "start": (f"{src.get('engine', eng)} {src.get('scenario')}/{src.get('fidelity')} at t = "
-                                   f"{float(src.get('t', 0)):.0f}") if src else "rest",
+                         "start": _start_label(src, eng),
                          "t_steady": st.get("t_steady"), "t_averaged": st.get("t_averaged"),
                          "n_snapshots": st.get("n_snapshots"), "steps": st.get("steps"), "wall_s": st.get("wall_s"),
                          "nu_core": core.get("nu_core"), "T_core": core.get("T_core") if t_ok else None,

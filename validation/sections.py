@@ -477,9 +477,20 @@ def top_layer(results: dict[str, Any], out_dir: Path) -> tuple[str, str]:
     report.write_table(out_dir, "top_layer", rows)
     if not rows:
         return title, _missing("measured top values (harness.top_layer)" + (f" — {missing[0]}" if missing else ""))
+    ladder = [{"scenario": sid, **r} for sid, e in results["scenarios"].items()
+              for r in ((e.get("top_layer") or {}).get("ladder") or [])]
+    report.write_table(out_dir, "top_ladder", ladder)
+    lad = ("<h3>The top values against the CG width, and the balances of the layer above</h3><p>At the p = 0.039 "
+           "placement, for each width: the values the <code>measured</code> top closure takes (at w = 1 d), and "
+           "what the steady balances of the layer above z_t require: s_t = m_t sin θ, σ_zz,t = m_t cos θ "
+           "(m_t = ∫ν dz above z_t), Q_t = −∫(s u′ − Γ) dz above z_t. The top has no boundary interaction, so "
+           "the balances hold at every w within the noise; what moves with w is where p = 0.039 lies and the "
+           "kernel's smoothing of Q. Table: top_ladder.csv.</p>"
+           + report.table_html(ladder, ["scenario", "w", "z_t", "p_t", "s_t", "s_t_over_balance", "szz_t_over_balance",
+                                        "Q_t", "Q_t_balance", "Q_t_minus_balance"])) if ladder else ""
     return title, ("<p>Values at each candidate placement of the top (p = 0.039; mean free path = ballistic height; "
                    "ν at a fraction of its core value), and the ratios eqs. 36–38 predict to be 1.</p>"
-                   + report.table_html(rows, _cols(rows, ("scenario", "placement"))))
+                   + report.table_html(rows, _cols(rows, ("scenario", "placement"))) + lad)
 
 
 def dem_boundaries(results: dict[str, Any], out_dir: Path) -> tuple[str, str]:
@@ -556,6 +567,33 @@ def existence_committed(out_dir: Path, results_dir: Path = RESULTS_DIR) -> tuple
         body += (f"<h3>{html.escape(f.stem.replace('existence_', '').replace('_', ', '))}</h3><p>Source: "
                  f"{html.escape(f.name)}.</p>" + report.table_html(rows, list(rows[0].keys())))
     return title, body
+
+
+def bvp_states(out_dir: Path, path: Path = layout.BVP_STATES) -> tuple[str, str]:
+    """Cases with more than one verified steady state (the BVP's top-down scan beside the maps)."""
+    title = "More than one steady state: the BVP's top-down scan"
+    rows = _read_csv_rows(path) if path.exists() else None
+    if not rows:
+        return title, _missing(f"{path.name} (validation/bvp_states_map.py)")
+    report.write_table(out_dir, "bvp_states", rows)
+    count = {v: sum(1 for r in rows if r.get("verdict") == v) for v in
+             ("non-unique", "missed", "unique", "none found", "map state not found")}
+    many = [r for r in rows if r.get("verdict") == "non-unique"]
+    named = "; ".join(f"{r['top']}, e_n = {r['en']:g}, θ = {r['theta']:g}°: h = {str(r['h']).replace(';', ', ')}"
+                      for r in many) or "none"
+    lead = (f"<p>For each case, shots from the free surface over a grid in ν_t (the one free parameter the top "
+            "conditions leave) are integrated down to the base; every sign change of the base energy-flux "
+            "residual is bisected and polished by collocation, and only states passing the independent checks "
+            f"count (continuum/bvp_states.py). <b>Verdicts</b> of the {len(rows)} cases scanned: "
+            + ", ".join(f"{k} {v}" for k, v in count.items() if v)
+            + f". <b>More than one verified state</b>: {html.escape(named)}. Where a case has several, the "
+            "route's <code>h</code> is one of them and <code>harness solve --route bvp --all-states</code> lists all. \"missed\": the "
+            "existence map says no steady state but the scan verifies one; \"map state not found\": the scan "
+            "misses the map's state (its bracket is narrower than one grid step). Source: "
+            f"{html.escape(path.name)}.</p>")
+    cols = ["top", "en", "theta", "map_status", "map_h", "verdict", "n_states", "h", "nu_max", "nu_t", "brackets",
+            "polished", "wall_s"]
+    return title, lead + report.table_html(rows, cols, "verdict")
 
 
 def stability(out_dir: Path, path: Path = STABILITY_JSON, bad_input: Path = BAD_INPUT_DOC) -> tuple[str, str]:

@@ -350,6 +350,7 @@ def top_layer(sc, dem: dict[str, Any]) -> dict[str, Any]:
     if nu_core is None or not math.isfinite(nu_core) or "Txx" not in p:
         return _not_run("the DEM profiles have no core ν or no T components (re-export with the current CG)")
     out: dict[str, Any] = {"status": "ok", "rows": tl.top_table(p, sc.theta, nu_core)}
+    out["ladder"] = tl.width_ladder(dem.get("profiles") or {"w1": p}, sc.theta, nu_core, bool(sc.sidewalls))
     try:
         out["measured"] = tl.measured_top(p, sc.theta, nu_core)
     except ValueError as exc:

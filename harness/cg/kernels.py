@@ -307,12 +307,15 @@ class Kernel2D(_KernelBase):
     increasing axis (y between sidewalls; z), and a tile takes only the sources within 8.5 w of it
     (phi(8.5 w) / phi(0) = 2e-16, its derivative's tail ~3e-15 of the derivative's peak: the same
     double-precision exactness as the rest); an axis of fewer than 3 x its tile size nodes stays
-    whole. Small tiles because a source's work per axis is ~ tile + 2 x 8.5 w / node spacing nodes
-    (measured: `benchmarks/bench_cg.py`, rows ``yz_export``).
+    whole. A source's work per axis is ~ tile + 2 x 8.5 w / node spacing nodes, so tiles are small;
+    every column of a term is one matrix product per tile (C·ny rows), so they are not too small
+    for the product to be efficient (measured on a 10 x 66 d sidewall snapshot of 9662 spheres:
+    24 x 48 nodes take w = 1 d in 6.8 s and w = 0.1 d in 12 s, against 28 s and 32 s with 12 x 24
+    nodes and a product per column).
     """
 
-    TILE_Y = 12
-    TILE_Z = 24
+    TILE_Y = 24
+    TILE_Z = 48
 
     def __init__(self, snap: Snapshot, y: np.ndarray, z: np.ndarray, w: float, banded: bool = True):
         self.y, self.z, self.w = y, z, w
@@ -355,8 +358,10 @@ class Kernel2D(_KernelBase):
                 for t, (dy, dz, _c) in enumerate(terms):
                     ay, az = ays[dy], (dpz if dz else pz)
                     cs = csel[t][sub]
-                    for c in range(cs.shape[1]):
-                        out[t][c, j0:j1, k0:k1] += (ay * cs[:, c]) @ az.T
+                    # every column in one matrix product: (C·ny, n) @ (n, nz), not C small ones
+                    ncol, ny = cs.shape[1], ay.shape[0]
+                    out[t][:, j0:j1, k0:k1] += ((cs.T[:, None, :] * ay[None, :, :]).reshape(ncol * ny, -1)
+                                                @ az.T).reshape(ncol, ny, -1)
         return out
 
     def particles(self, pos, moments, dmoments):

@@ -23,6 +23,9 @@ def register(sub) -> None:
     p.add_argument("run_dirs", nargs="+", metavar="RUN_DIR", help="finished run directories")
     p.add_argument("--dest", default=None, help="results root (default: validation/results of this project)")
     p.add_argument("--json", action="store_true", help="print the written entries as JSON")
+    p.add_argument("--stride", type=int, default=1, metavar="K",
+                   help="coarse-grain every K-th snapshot of the averaging window (default 1; a sidewall run's "
+                   "spanwise-averaged CG costs ~25 s a snapshot of 10^4 spheres); recorded in the manifest")
     p.add_argument("--chunk", action="store_true",
                    help="instead of exporting: reduce each RUN_DIR's averaging snapshots so far (a run still "
                    "going, or stopped) to a partial average in RUN_DIR/avg_chunks/, which a resume bundle keeps "
@@ -50,7 +53,9 @@ def run(args: argparse.Namespace) -> int:
         if args.json:
             print(json.dumps(made, indent=2))
         return 0
-    written = [str(dem_dataset.export_run(d, dest, log=log)) for d in args.run_dirs]
+    if args.stride < 1:
+        raise ValueError(f"--stride must be an integer >= 1; got {args.stride}")
+    written = [str(dem_dataset.export_run(d, dest, log=log, stride=args.stride)) for d in args.run_dirs]
     if args.json:
         print(json.dumps(written, indent=2))
     return 0

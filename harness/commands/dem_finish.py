@@ -24,7 +24,7 @@ def register(sub) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from harness.dem.lifecycle import request_finish
+    from harness.dem.run import request_finish
 
     rc = 0
     for d in args.run_dirs:

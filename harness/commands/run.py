@@ -63,6 +63,13 @@ def register(sub) -> None:
                    help="keep the flow running for T (d/g)^1/2 after it first orders into layers instead of stopping "
                    "there, and report the ordered and disordered episodes (does the layering melt again?). A "
                    "lifecycle setting, recorded in the provenance; allows a start from an ordered run (default 0)")
+    p.add_argument("--from-continuum", default=None, choices=("algebraic", "bvp", "fipy"), metavar="ROUTE",
+                   help="start from the steady continuum solution of this route (algebraic, bvp, fipy) for the "
+                   "scene at this level: spheres packed like its nu(z), moving with u(z) plus Maxwellian "
+                   "fluctuations of T(z) (harness.dem.continuum_start), tilted from the first step")
+    p.add_argument("--continuum-top", default="full_pressure", metavar="CLOSURE",
+                   help="top closure of the --from-continuum solve (default full_pressure, the closure with steady "
+                   "states at the paper's scenes; see harness solve --top)")
     p.add_argument("--quiet", action="store_true", help="no progress lines")
     p.add_argument("--json", action="store_true", help="end with the JSON result(s)")
     p.set_defaults(func=run)
@@ -86,6 +93,9 @@ def run(args: argparse.Namespace) -> int:
     if args.from_dir and (args.from_scenario or args.from_fidelity):
         raise ValueError("--from-dir names the start itself; it cannot be combined with --from-scenario or "
                          "--from-fidelity")
+    if args.from_continuum and (args.from_dir or args.from_scenario or args.from_fidelity or args.from_engine):
+        raise ValueError("--from-continuum is a start of its own; it cannot be combined with --from-dir, "
+                         "--from-scenario, --from-fidelity or --from-engine")
     if args.from_engine == args.engine and not (args.from_dir or args.from_scenario or args.from_fidelity):
         raise ValueError(f"--from-engine {args.from_engine} is this run's own engine: name another engine, or "
                          "the start with --from-scenario, --from-fidelity or --from-dir")
@@ -114,6 +124,8 @@ def run(args: argparse.Namespace) -> int:
             start = (args.from_scenario, args.fidelity)
         elif args.from_engine:
             start = (s.id, args.fidelity)
+        elif args.from_continuum:
+            start = continuum_start(s, fidelity, args.from_continuum, args.continuum_top, args.root, args.engine)
         tasks.append(RunTask(s, fidelity, root=args.root, resume=not args.no_resume, timeout_s=args.timeout,
                              start_from=start, progress=not args.quiet and len(scs) == 1 and not args.scheduler,
                              engine=args.engine, ranks=args.ranks,
@@ -137,7 +149,8 @@ def _print_prediction(scs, args) -> None:
     for s in scs:
         try:
             c = predict_cost(s, args.fidelity, args.engine,
-                             continued=bool(args.from_dir or args.from_fidelity or args.from_scenario or args.from_engine))
+                             continued=bool(args.from_dir or args.from_fidelity or args.from_scenario or args.from_engine
+                                            or args.from_continuum))
         except (ValueError, OSError) as exc:
             print(f"[{s.id}/{args.fidelity}] predicted cost unknown: {exc}", file=sys.stderr)
             continue
@@ -148,3 +161,33 @@ def _print_prediction(scs, args) -> None:
     if len(scs) > 1 and total:
         print(f"predicted total {format_seconds(total / min(args.jobs, len(scs)))} with --jobs {args.jobs}",
               file=sys.stderr)
+
+
+def continuum_start(sc, fidelity, route: str, top: str, root: str, engine: str):
+    """A `harness.dem.run.StateStart` from the steady continuum solution of ``route`` (top
+    closure ``top``) for ``sc`` at ``fidelity``, its state written under
+    ``<root>/continuum_starts/``; a ValueError (exit 2, the message naming why) when the route
+    has no steady state there."""
+    import time
+
+    from continuum import boundary, routes
+    from harness.dem.continuum_start import write_start_state
+    from harness.dem.run import StateStart
+
+    if top not in boundary.TOP_CLOSURES or top == "measured":
+        raise ValueError(f"--continuum-top must be one of {sorted(set(boundary.TOP_CLOSURES) - {'measured'})}; "
+                         f"got {top!r}")
+    fid = fid_mod.get(fidelity)
+    eff = fid.apply(sc)
+    t0 = time.perf_counter()
+    res = routes.solve(route, eff.model(top=top))
+    if not res.ok:
+        raise ValueError(f"--from-continuum {route}: no steady continuum state to start from for {sc.id} at "
+                         f"{fid.name} with --continuum-top {top} ({res.status}: {res.message})")
+    wall = time.perf_counter() - t0
+    path = Path(root) / "continuum_starts" / engine / sc.id / f"{fid.name}-{route}-{top}.npz"
+    info = write_start_state(eff, res.profile, path)
+    prof = res.profile
+    origin = {"continuum": route, "top": top, "h": float(prof["z"][-1]), "nu_max": float(max(prof["nu"])),
+              "solve_wall_s": wall, "steps": 0, "wall_s": wall, **info}
+    return StateStart(str(path.resolve()), origin)

@@ -48,6 +48,12 @@ def register(sub) -> None:
     p.add_argument("--ngf-base-bc", choices=("zero", "local", "wall"), default=None,
                    help="ngf: fluidity condition at the base")
     p.add_argument("--ngf-g-wall", type=float, default=None, help="ngf: base fluidity with --ngf-base-bc wall")
+    p.add_argument("--all-states", action="store_true",
+                   help="bvp: also search for every other verified steady state (a top-down scan in nu_t, "
+                   "continuum.bvp_states); the JSON adds solutions (each state's scalars and found_by), "
+                   "n_solutions and unique; the top-level values stay the route's own answer")
+    p.add_argument("--states-scan", type=int, default=None, metavar="N",
+                   help="bvp --all-states: points of the scan in ln nu_t (default 240)")
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.add_argument("--out", default=None, help="directory for profile.csv (z, nu, s, u, Q, T, p) and result.json")
     p.set_defaults(func=run)
@@ -95,7 +101,24 @@ def run(args: argparse.Namespace) -> int:
         print(json.dumps(res.summary(), indent=2))
         print(f"harness solve: error: {exc}", file=sys.stderr)
         return 2
+    msg = ""
+    if (args.all_states or args.states_scan is not None) and args.route != "bvp":
+        msg = f"--all-states and --states-scan are options of the bvp route; got --route {args.route}"
+    elif args.states_scan is not None and not (3 <= args.states_scan <= 100_000):
+        msg = f"--states-scan must satisfy 3 <= N <= 100000; got {args.states_scan}"
+    if msg:
+        if not args.json:
+            raise SystemExit(f"harness solve: error: {msg}")
+        print(json.dumps(SolveResult("invalid_input", msg, args.route).summary(), indent=2))
+        return 2
     res = routes.solve(args.route, model, **_options(args))
+    states = None
+    if args.all_states and res.status != "invalid_input":
+        from continuum.bvp_states import N_SCAN, find_states
+
+        opts = {k: v for k, v in _options(args).items() if k in ("tol", "max_nodes")}
+        states = find_states(model, n_scan=args.states_scan or N_SCAN, primary=res, **opts)
+        res.extra.update(states.summary())
     if args.out:
         res.write(args.out)
     if args.json:
@@ -105,6 +128,11 @@ def run(args: argparse.Namespace) -> int:
         print(f"{s['route']}: {s['status']} - {s['message']}")
         if s["h"] is not None and s["status"] == "ok":
             print("  " + "  ".join(f"{k}={s[k]:.5g}" for k in ("h", "nu_b", "nu_max", "T_b", "u_b", "u_top", "s_b", "wall_s")))
+        if states is not None:
+            print(f"  {states.summary()['n_solutions']} verified steady state(s) found"
+                  + ("" if states.unique or not states.states else " - the answer is not unique:"))
+            for st in states.summary()["solutions"]:
+                print(f"    h={st['h']:.5g} nu_max={st['nu_max']:.4g} nu_t={st['nu_t']:.4g}  ({st['found_by']})")
         hint = closures_with_states(model, args.route) if s["status"] == "no_steady_state" else None
         if hint:
             print(f"  hint: {hint}")

@@ -4,7 +4,8 @@ Units d = ρ_p = g = 1. Layout (one job per module; engines in their own folders
 
 - `engine` — the engine interface (`Engine`, `SegmentResult`, the subprocess runner);
   `yade/` and `lammps/` — the two engines (`YadeEngine`, `LammpsEngine`, their calibrations).
-- `lifecycle` — one run: settle → tilt → steady → average, checkpoints, resume, provenance.
+- `run/` — one run: settle → tilt → steady → average, checkpoints, resume, provenance (one
+  module per job: typed state, run directory, phase machine, averaging window, statistics, ...).
 - `fidelity` — the ladder of levels; `contact` — contact parameters from e_n and k_n.
 - `steady` — the steady-state test and the one estimator of the error of a time mean.
 - `regions` — the one definition of the flow height h and of the base/core/top regions.
@@ -22,6 +23,6 @@ Public API:
 """
 
 from .cost import predict_cost
-from .lifecycle import STATUSES, RunResult, result_dir, run_scenario
+from .run import STATUSES, RunResult, result_dir, run_scenario
 
 __all__ = ["run_scenario", "result_dir", "RunResult", "STATUSES", "predict_cost"]

@@ -1,7 +1,7 @@
 """The DEM core's engine interface: what the run lifecycle needs of an engine, and the parts
 every external engine (a binary run as a subprocess) shares.
 
-Units d = ρ_p = g = 1. `Engine` is the interface (`harness.dem.lifecycle` uses nothing else):
+Units d = ρ_p = g = 1. `Engine` is the interface (`harness.dem.run` uses nothing else):
 
 - ``name`` (results go to ``<root>/<name>/…``), ``checkpoint_suffix``, ``script_name``,
   ``install_hint``, ``threads`` (recorded in the provenance);

@@ -14,7 +14,7 @@ from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 from typing import Any, Callable, Sequence
 
-from .lifecycle import RunResult, result_dir, run_scenario
+from .run import RunResult, result_dir, run_scenario
 
 
 @dataclass(frozen=True)
@@ -26,7 +26,7 @@ class RunTask:
     root: str = "runs"
     resume: bool = True
     timeout_s: float | None = None
-    start_from: tuple[str, str] | str | None = None  # (scenario, fidelity) or a directory
+    start_from: Any = None  # (scenario, fidelity), a directory, or a harness.dem.run.StateStart
     progress: bool = False
     engine: str = "yade"
     ranks: int = 1

@@ -1,6 +1,6 @@
 """The LAMMPS engine (`harness.dem.engine.Engine`), run by ``lmp``.
 
-Units d = rho_p = g = 1. The lifecycle (`harness.dem.lifecycle`) drives it with the same control
+Units d = rho_p = g = 1. The lifecycle (`harness.dem.run`) drives it with the same control
 dict as the YADE engine and gets the same outputs: the energy CSV (t, KE, h, u_mean, steps), the
 status JSON, snapshots ``snap_%06d.npz`` and the checkpoint.
 
@@ -110,6 +110,7 @@ class LammpsEngine(ExternalEngine):
     script_name = "scene.lmp"
 
     install_hint = INSTALL_HINT
+    imports_state = True  # the ``import`` action: a data file written from the state (`inputs.state_from_npz`)
     version_args = ("-h",)
     version_pattern = r" - (\d+ \w+ \d{4}(?: - Update \d+)?)"
 
@@ -199,14 +200,23 @@ class LammpsEngine(ExternalEngine):
         status_path = Path(control["status_json"])
         status_path.unlink(missing_ok=True)
         t0, step0 = 0.0, 0
-        if control["action"] != "build":
+        data_path = Path(script).parent / DATA_FILE
+        if control["action"] == "import":
+            try:
+                state = inputs.state_from_npz(control["state"], sc)
+            except (OSError, KeyError, ValueError) as exc:
+                return SegmentResult(False, "crash", f"cannot import the state {control['state']}: {exc}")
+            data_path = seg / "import.data"
+            data_path.write_text(inputs.data_file(sc, state))
+            t0, step0 = float(control.get("state_t", 0.0)), int(control.get("state_iter", 0))
+        elif control["action"] != "build":
             try:
                 restart, clock = read_checkpoint(Path(control["load"]), seg)
             except ValueError as exc:
                 return SegmentResult(False, "missing_output", str(exc))
             t0, step0 = float(clock["t"]), int(clock["step"])
             control = dict(control, load=str(restart))
-        paths = {"data": str(Path(script).parent / DATA_FILE), "energy_csv": str(seg / "energy.raw.csv"),
+        paths = {"data": str(data_path), "energy_csv": str(seg / "energy.raw.csv"),
                  "restart_out": str(seg / "out.restart"), "end_json": str(seg / "end.json"),
                  "dump_dir": str(seg / "dumps")}
         inp = seg / "in.segment"

@@ -244,6 +244,21 @@ def test_a_persistent_start_up_failure_is_retried_a_bounded_number_of_times(tmp_
     assert len(prov["segment_retries"]) == MAX_STARTUP_RETRIES
 
 
+def test_a_segment_killed_mid_way_is_a_crash_not_a_start_up_failure(tmp_path):
+    """An engine killed after it had stepped (its own progress lines show two step counts; the
+    energy file may still be buffered) failed in that segment: classified crash, not retried as a
+    start-up failure, and the message says it was killed by signal 9."""
+    from harness.dem.run import run_scenario
+    from harness.dem.lammps import LammpsEngine
+
+    exe = _wrapper(tmp_path, "echo 'EKT-PROGRESS t=0.1 iter=10 sps=100 KE=5 h=9 u=1'\n"
+                             "echo 'EKT-PROGRESS t=0.2 iter=20 sps=100 KE=5 h=9 u=1'\nkill -9 $$")
+    r = run_scenario("en0.5-th26", TINY, root=tmp_path / "runs", engine=LammpsEngine(executable=exe), progress=False)
+    assert r.status == "failed" and r.failure == "crash", r.message
+    assert "died mid-way" in r.message and "killed by signal 9" in r.message
+    assert _calls(tmp_path) == 1  # not retried
+
+
 def test_an_input_error_is_not_retried_and_its_error_line_is_shown(tmp_path):
     from harness.dem.run import run_scenario
     from harness.dem.lammps import LammpsEngine

@@ -1,4 +1,4 @@
-"""The run lifecycle on resume (`harness.dem.lifecycle`), without an engine."""
+"""The run lifecycle on resume (`harness.dem.run`), without an engine."""
 
 
 def test_a_resumed_average_without_its_snapshots_starts_its_window_again(tmp_path):

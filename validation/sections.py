@@ -129,6 +129,7 @@ def dem_data_set(results: dict[str, Any], out_dir: Path) -> tuple[str, str]:
             "was added start their averaging again once when the window drifts (<code>avg_restarts</code> "
             "in the provenance) and name the verdict in their message.</p>"
             + report.table_html(rows, _cols(rows, ("set", "level", "engine", "scenario", "status")), "status"))
+    body += _time_to_steady(rows, cat.get("in_progress") or [], out_dir)
     running = cat.get("in_progress") or []
     report.write_table(out_dir, "dem_in_progress", running)
     if running:
@@ -144,6 +145,46 @@ def dem_data_set(results: dict[str, Any], out_dir: Path) -> tuple[str, str]:
         body += report.figure_html(png, "Layering order ψ_z of the core (top) and kinetic energy (bottom) against "
                                    "time; dotted: the threshold of the ordered verdict.", out_dir)
     return title, body
+
+
+def start_kind(label: str | None) -> str:
+    """The kind of a run's start from its catalog label: rest, another run's end state, or a
+    continuum solution.
+
+    >>> start_kind("rest"), start_kind("continuum bvp (full_pressure top, h = 18.1)"), start_kind("lammps a/paper at t = 9")
+    ('rest', 'continuum', 'another run')
+    """
+    if not label or label == "rest":
+        return "rest"
+    return "continuum" if str(label).startswith("continuum") else "another run"
+
+
+def _time_to_steady(rows: list[dict[str, Any]], running: list[dict[str, Any]], out_dir: Path) -> str:
+    """Flow time to the steady verdict by level and kind of start (committed runs, and bundled
+    runs that have passed it)."""
+    import statistics
+
+    groups: dict[tuple[str, str], list[tuple[str, float]]] = {}
+    for r in list(rows) + [dict(r, set="in progress") for r in running]:
+        if r.get("t_steady") is None or r.get("set", "main") not in ("main", "in progress"):
+            continue
+        key = (r.get("level"), start_kind(r.get("start")))
+        groups.setdefault(key, []).append((f"{r.get('scenario')}" + (" (running)" if r.get("set") == "in progress" else ""),
+                                           float(r["t_steady"])))
+    table = [{"level": lv, "start": kind, "runs": len(v), "median_t_steady": statistics.median(t for _, t in v),
+              "min": min(t for _, t in v), "max": max(t for _, t in v),
+              "scenes": "; ".join(f"{s} {t:.0f}" for s, t in sorted(v))}
+             for (lv, kind), v in sorted(groups.items(), key=lambda kv: (str(kv[0][0]), kv[0][1]))]
+    report.write_table(out_dir, "time_to_steady", table)
+    if not table:
+        return ""
+    return ("<h3>Time to the steady verdict, by start</h3><p>Flow time (d/g)<sup>½</sup> from the tilt (or the "
+            "start's time) to the steady-state verdict: from rest (settled, then tilted), from another run's end "
+            "state (a neighbouring angle or e_n, or a shorter level), or from a packing of a continuum solution "
+            "(<code>harness run --from-continuum ROUTE</code>, <code>harness.dem.continuum_start</code>). "
+            "The verdict's test needs a trailing window of the level's length, so no start can pass it sooner "
+            "than that. Table: time_to_steady.csv.</p>" + report.table_html(
+                table, ["level", "start", "runs", "median_t_steady", "min", "max", "scenes"]))
 
 
 def engine_agreement_committed(results: dict[str, Any], out_dir: Path) -> tuple[str, str]:

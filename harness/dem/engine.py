@@ -148,6 +148,34 @@ def segment_output(path: Path, offset: int) -> list[str]:
     return [ln.strip() for ln in text.splitlines() if ln.strip() and not ln.startswith("=== segment")]
 
 
+def progressed(lines: list[str]) -> bool:
+    """Did a segment advance, by its own progress lines (``EKT-PROGRESS … iter=N``, printed while
+    it runs, unlike a buffered energy file): two different step counts.
+
+    >>> progressed(["EKT-PROGRESS t=10.9 iter=100 sps=1 KE=1 h=1 u=1", "EKT-PROGRESS t=12.8 iter=900 sps=1 KE=1 h=1 u=1"])
+    True
+    >>> progressed(["EKT-PROGRESS t=10.9 iter=100 sps=1 KE=1 h=1 u=1", "Segmentation fault"])
+    False
+    """
+    iters = {m.group(2) for m in (PROGRESS.search(ln) for ln in lines) if m}
+    return len(iters) > 1
+
+
+def exit_text(rc: int) -> str:
+    """An engine's exit status in words: "exit code 1", or "killed by signal 9" (``rc`` < 0).
+
+    >>> exit_text(-9), exit_text(2)
+    ('killed by signal 9 (SIGKILL)', 'exit code 2')
+    """
+    if rc < 0:
+        try:
+            name = signal.Signals(-rc).name
+        except ValueError:
+            return f"killed by signal {-rc}"
+        return f"killed by signal {-rc} ({name})"
+    return f"exit code {rc}"
+
+
 def die_with_parent() -> None:  # pragma: no cover - runs in the child
     """Ask Linux to SIGKILL the engine child when the harness dies (a killed run leaves no orphan)."""
     try:

@@ -29,7 +29,7 @@ import numpy as np
 from continuum.fileio import atomic_write_bytes, atomic_write_json, atomic_write_text
 from harness.scenarios import Scenario
 
-from ..engine import ExternalEngine, SegmentResult, log_size, run_streaming, segment_output
+from ..engine import ExternalEngine, SegmentResult, exit_text, log_size, progressed, run_streaming, segment_output
 from . import dump, inputs
 
 INSTALL_HINT = (
@@ -238,12 +238,13 @@ class LammpsEngine(ExternalEngine):
             out = segment_output(log_path, offset)
             err = _errors(seg / "lammps.log", out)
             if err:  # LAMMPS's own ERROR line: an input error, never retried
-                return SegmentResult(False, "crash", f"LAMMPS exited with code {rc}: {err}", {}, rc, wall)
-            if not _stepped(Path(paths["energy_csv"]), step0):
-                return SegmentResult(False, "startup", f"LAMMPS did not start (exit code {rc}, no ERROR line, no "
+                return SegmentResult(False, "crash", f"LAMMPS exited ({exit_text(rc)}): {err}", {}, rc, wall)
+            if not (_stepped(Path(paths["energy_csv"]), step0) or progressed(out)):
+                return SegmentResult(False, "startup", f"LAMMPS did not start ({exit_text(rc)}, no ERROR line, no "
                                      f"step made): {' | '.join(out[-3:])}", {}, rc, wall)
-            return SegmentResult(False, "crash", f"LAMMPS exited with code {rc}: {' | '.join(out[-3:])}", {}, rc,
-                                 wall)
+            # it ran and died mid-way (e.g. killed): a failure of this segment, not of its start
+            return SegmentResult(False, "crash", f"LAMMPS segment died mid-way ({exit_text(rc)}): "
+                                 f"{' | '.join(out[-3:])}", {}, rc, wall)
         if not end or not Path(paths["restart_out"]).exists():
             return SegmentResult(False, "missing_output", "LAMMPS ended without its end state or restart file",
                                  {}, rc, wall)

@@ -17,7 +17,7 @@ from typing import Callable
 
 from continuum.fileio import atomic_write_text
 from yade_scripts.generate import generate, script_digest
-from ..engine import ExternalEngine, SegmentResult, log_size, run_streaming, segment_output
+from ..engine import ExternalEngine, SegmentResult, exit_text, log_size, progressed, run_streaming, segment_output
 
 INSTALL_HINT = (
     "yade is not on PATH: install it with `sudo apt-get install yade` (Debian/Ubuntu; ~1.5 GB), "
@@ -82,12 +82,13 @@ class YadeEngine(ExternalEngine):
             out = segment_output(log_path, offset)
             err = [ln for ln in out if PY_ERROR.match(ln)]
             if err:  # the script's own exception: an input or code error, never retried
-                return SegmentResult(False, "crash", f"YADE exited with code {rc}: {err[-1]}", status, rc, wall)
-            if not _stepped(Path(control["energy_csv"])):
-                return SegmentResult(False, "startup", f"YADE did not start (exit code {rc}, no error of the "
+                return SegmentResult(False, "crash", f"YADE exited ({exit_text(rc)}): {err[-1]}", status, rc, wall)
+            if not (_stepped(Path(control["energy_csv"])) or progressed(out)):
+                return SegmentResult(False, "startup", f"YADE did not start ({exit_text(rc)}, no error of the "
                                      f"script, no step made): {' | '.join(out[-3:])}", status, rc, wall)
-            return SegmentResult(False, "crash", f"YADE exited with code {rc}: {' | '.join(out[-6:])}", status, rc,
-                                 wall)
+            # it ran and died mid-way (e.g. killed): a failure of this segment, not of its start
+            return SegmentResult(False, "crash", f"YADE segment died mid-way ({exit_text(rc)}): {' | '.join(out[-6:])}",
+                                 status, rc, wall)
         if not status or not Path(control["save"]).exists():
             return SegmentResult(False, "missing_output", "YADE ended without writing its status or checkpoint",
                                  status, rc, wall)

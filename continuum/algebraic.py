@@ -102,7 +102,11 @@ def nu_eq45(model: EKTModel) -> float | None:
 def nu_full(model: EKTModel, n_scan: int = 400) -> float | None:
     """ν solving (f2/f1) r(ν) = tan θ on (0, ν_c), densest root; None if there is none."""
     nu_c = model.nu_c
-    grid = np.concatenate([np.linspace(1e-4, 0.49, n_scan // 2), nu_c - np.geomspace(nu_c - 0.49, 1e-9, n_scan // 2)])
+    # dilute nodes up to the correlated regime (or ν_c, if that lies below it), dense nodes crowding
+    # geometrically towards ν_c (at least 1e-6 wide: for ν_c <= 0.49 the regime is empty)
+    dilute = np.linspace(1e-4, min(c.NU_CORR, nu_c), n_scan // 2)
+    dense = nu_c - np.geomspace(max(nu_c - c.NU_CORR, 1e-6), 1e-9, n_scan // 2)
+    grid = np.concatenate([dilute, dense])
     grid = np.unique(grid[(grid > 0) & (grid < nu_c)])
     g = stress_ratio_full(model, grid) - math.tan(model.theta)
     sign_change = np.nonzero(np.sign(g[:-1]) * np.sign(g[1:]) <= 0)[0]

@@ -147,9 +147,10 @@ def test_a_root_that_rounds_to_nu_c_is_not_returned():
 
 
 @given(en=st.floats(0.05, 1.0), mu=st.floats(0.0, 1.0), theta=st.floats(1e-7, 89.0),
-       nu_c=st.floats(0.41, 0.64).filter(lambda x: x != 0.49))  # 0.49 itself: the known bug below
+       nu_c=st.floats(0.41, 0.64))
 @example(en=1.0, mu=1e-15, theta=1e-7, nu_c=0.59)
 @example(en=0.7, mu=0.45, theta=33.0, nu_c=0.45)
+@example(en=0.7, mu=0.45, theta=26.0, nu_c=0.49)
 @settings(max_examples=40, deadline=None)
 def test_returned_solid_fractions_lie_in_their_domains(en, mu, theta, nu_c):
     # Every ν the inversions return lies where the functions are defined: eq. 45's in [0.49, ν_c)
@@ -164,10 +165,6 @@ def test_returned_solid_fractions_lie_in_their_domains(en, mu, theta, nu_c):
     assert algebraic.solve(m).status in ("ok", "no_steady_state")
 
 
-@pytest.mark.xfail(strict=True, raises=ValueError,
-                   reason="bug in continuum/algebraic.py nu_full: with nu_c = 0.49 the scan grid calls "
-                          "np.geomspace(nu_c - 0.49 = 0, ...), which raises 'Geometric sequence cannot include "
-                          "zero'; solve() computes nu_full for every inversion, so it raises too")
 def test_nu_c_equal_to_the_edge_of_the_correlated_regime_is_classified():
     # EKTModel accepts 0.4 < ν_c < 1; at ν_c = 0.49 the correlated regime [0.49, ν_c) is empty,
     # as for any ν_c < 0.49, which is classified (test above): this must be too.

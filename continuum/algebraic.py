@@ -174,6 +174,7 @@ def solve(
             f"({inversion} relation; max s/p on the full relation = {sp_max:.4f}): "
             "no steady uniform flow, the flow accelerates"
         )
+        extra["reason"] = "no_root"  # the machine-readable label of this verdict
         return SolveResult("no_steady_state", msg, ROUTE, model.to_dict(), {}, extra, time.perf_counter() - t0)
     prof = profile(model, nu, n_points)
     extra.update(nu=nu, thickness=float(prof["z"][-1] - model.z_b), Q_b=float(prof["Q"][0]))

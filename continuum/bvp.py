@@ -347,7 +347,7 @@ def _run(att: _Attempts, order, given, neighbour, start, guess, continuation) ->
     msg = (f"no steady solution from any start ({', '.join(tried)}); the branch of steady solutions ends at "
            f"a top shear stress of {ev['branch_end']:.4g} x s_t > target {att.model.top_shear_scale:g} x s_t "
            f"({ev.get('reason')}); continued from {ev.get('start_scale'):g} x s_t")
-    return _failure(att, "no_steady_state", msg, ev.get("reason"))
+    return _failure(att, "no_steady_state", msg, ev.get("reason") or "branch_end")
 
 
 def _failure(att: _Attempts, status: str, msg: str, reason: str | None) -> SolveResult:

@@ -35,7 +35,8 @@ at the base), "fit_wall" (μ(I) fit, A and g_wall fitted on that scenario, base_
 Numerics: finite volumes on n cells of equal mass (a cell's height is Δm/ν), cell-averaged
 p^{-1/2} in (n1) so the surface cell stays finite; damped Newton on the tridiagonal system
 (budget ``max_newton``), then a fixed point in ν (budget ``max_outer``). Running out of a budget
-is status "diverged", reason "budget_exhausted". ``A = 0`` is the local limit: g = g_loc, the
+is status "diverged", reason "budget_exhausted"; a residual that is not finite (g or p outside the
+range where (n1) is defined) is "diverged", reason "nonfinite". ``A = 0`` is the local limit: g = g_loc, the
 μ(I) route on this grid. Q and T have no meaning here and are zeros (``extra["no_meaning"]``).
 
 >>> from continuum.model import EKTModel
@@ -111,7 +112,9 @@ def _slope(mu: np.ndarray, p: mu_i.MuIParams) -> np.ndarray:
 
 
 def _newton(A2, dz, res_fn, g0, g_base, max_newton, tol):
-    """Damped Newton for A² (flux divergence) = R(g) on cells of heights dz (base cell first)."""
+    """Damped Newton for A² (flux divergence) = R(g) on cells of heights dz (base cell first).
+
+    Returns (g, iterations, converged); converged is None when the residual is not finite."""
     n = dz.size
     dzf = 0.5 * (dz[1:] + dz[:-1])  # centre-to-centre distances
     cf = A2 / dzf  # face conductances between cells j, j+1
@@ -126,7 +129,10 @@ def _newton(A2, dz, res_fn, g0, g_base, max_newton, tol):
         return (flux[1:] - flux[:-1]) - dz * R, dR
 
     g = np.maximum(g0.copy(), 0.0)
-    F, dR = residual(g)
+    with np.errstate(invalid="ignore", over="ignore"):
+        F, dR = residual(g)
+    if not (np.all(np.isfinite(F)) and np.all(np.isfinite(dR))):
+        return g, 0, None  # non-finite residual at the start: no Newton step is defined
     g0p = np.maximum(g0, 0.0)
     scale = max(float(np.max(np.abs(dz * res_fn(g0p)[1] * g0p))), 1e-300)  # size of the source terms
     for it in range(1, max_newton + 1):
@@ -149,6 +155,8 @@ def _newton(A2, dz, res_fn, g0, g_base, max_newton, tol):
                 break
             lam *= 0.5
         g, F, dR = g_new, F_new, dR_new
+        if not (np.all(np.isfinite(F)) and np.all(np.isfinite(dR))):
+            return g, it, None
         if float(np.max(np.abs(F))) <= tol * scale:  # small against the source terms
             return g, it, True
     return g, max_newton, False
@@ -214,7 +222,12 @@ def solve(
     mc, inv_sqrt_m = mc[::-1], inv_sqrt_m[::-1]
     p_c = mc * cos
     inv_sqrt_p = inv_sqrt_m / math.sqrt(cos)
-    nu = np.full(n, float(mu_i.volume_fraction(mu_i.inertial_number(math.tan(model.theta), p), p)))
+    nu0 = float(mu_i.volume_fraction(mu_i.inertial_number(math.tan(model.theta), p), p))
+    if not nu0 > 0.0:  # the start, uniform phi(I(tan theta)), is already outside the dilatancy law
+        return verdict("no_steady_state", "dilute",
+                       f"phi(I) <= 0 at mu = tan(theta) = {math.tan(model.theta):.4f} (I = "
+                       f"{float(mu_i.inertial_number(math.tan(model.theta), p)):.3g}): outside the dilatancy law")
+    nu = np.full(n, nu0)
     g = None
     newton_total, outer = 0, 0
     converged = False
@@ -250,6 +263,11 @@ def solve(
             start = g_loc_avg if g is None else g
             g_new, its, ok = _newton(A * A, dz, res_fn, start, gb, int(max_newton), tol)
             newton_total += its
+            if ok is None:
+                extra.update(newton_iterations=newton_total, outer_iterations=outer)
+                return verdict("diverged", "nonfinite",
+                               f"the NGF residual is not finite (Newton iteration {its}, outer step {outer}): "
+                               "the granular fluidity or the pressure left the range where (n1) is defined")
             if not ok:
                 extra.update(newton_iterations=newton_total, outer_iterations=outer)
                 return verdict("diverged", "budget_exhausted",

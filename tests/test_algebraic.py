@@ -144,3 +144,14 @@ def test_closed_form_theta_max_is_the_edge_of_eq45(en):
     tm = algebraic.theta_max(EKTModel(en=en, theta_deg=20.0))["theta_max"]
     assert algebraic.nu_eq45(EKTModel(en=en, theta_deg=tm - 0.01)) is not None
     assert algebraic.nu_eq45(EKTModel(en=en, theta_deg=tm + 0.01)) is None
+
+
+def test_no_steady_state_carries_its_label():
+    # e_n 0.7 at 40°: tan θ = 0.84 exceeds s/p of the full relation everywhere (its maximum, 0.72,
+    # is the dilute limit), so neither inversion has a root; the verdict names why in a label.
+    from continuum import algebraic as alg
+
+    for inversion in ("dense", "full"):
+        r = alg.solve(EKTModel(en=0.7, theta_deg=40.0), inversion=inversion)
+        assert (r.status, r.extra["reason"]) == ("no_steady_state", "no_root"), r.message
+    assert alg.solve(EKTModel(en=0.7, theta_deg=26.0)).extra.get("reason") is None  # "ok" has none

@@ -129,3 +129,30 @@ def test_fluidising_wall_and_dilatancy_variants():
     r = ngf.solve(M26, params=P, A=0.48, dilatancy="nonlocal", n=100)
     assert r.ok or r.extra["reason"] in ("dilute", "budget_exhausted")
     assert np.ptp(ngf.solve(M26, params=P, A=0.48).profile["nu"]) < 1e-12  # "local": uniform ν
+
+
+def test_a_start_outside_the_dilatancy_law_is_a_dilute_verdict_not_a_nan():
+    # Two cases of the stability benchmark (sidewalls, tan θ just below μ_2): I(tan θ) ≈ 4.2–4.4,
+    # so the uniform start φ(I) = φ_max − (φ_max − φ_min) I is already negative. The route must say
+    # "dilute" (as it does when φ turns negative later), not pass NaN cell heights to its solver.
+    from continuum import routes
+
+    cases = [
+        (dict(en=0.4278885862102874, theta_deg=32.12176439723297, mu=0.1, sidewalls=True,
+              mu_w=0.21807460492221795, l_y=64.62207038529687, holdup=0.975405500111231),
+         dict(params="jop2006", n=48, form="kh2015", dilatancy="nonlocal", A=0.21132609688741166,
+              base_bc="zero")),
+        (dict(en=0.6, theta_deg=31.187964342242694, mu=0.5792865604891346, sidewalls=True,
+              mu_w=0.1972842544691684, l_y=71.32915928961933, holdup=7.272205216643039),
+         dict(params="fit", n=12, form="hk2013", dilatancy="local")),
+    ]
+    for mk, opts in cases:
+        m = EKTModel(**mk)
+        p = ngf.resolve_set(opts["params"], opts.get("A"), opts.get("base_bc"), None)[0]
+        # the premise, from (μ1)-(μ2) written out: I = I_0 (μ − μ_s)/(μ_2 − μ), φ = φ_max − (φ_max − φ_min) I
+        t = math.tan(m.theta)
+        I = p.I_0 * (t - p.mu_s) / (p.mu_2 - t)
+        assert p.phi_max - (p.phi_max - p.phi_min) * I < 0
+        r = routes.solve("ngf", m, **opts)
+        assert (r.status, r.extra["reason"]) == ("no_steady_state", "dilute"), r.message
+        assert "phi(I) <= 0" in r.message

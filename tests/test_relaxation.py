@@ -136,7 +136,8 @@ def test_verdict_within_a_work_budget():
     assert r.extra["verdict"] in ("steady", "top_condition_unmet", "accelerating", "arrested", "budget_exhausted")
     assert r.extra["steps"] + r.extra["rejected"] <= 15
     if r.extra["verdict"] == "budget_exhausted":
-        assert r.status == "diverged" and r.extra["reason"].startswith("budget_exhausted")
+        assert r.status == "diverged" and "before a verdict" in r.extra["reason"]
+        assert r.message.startswith("budget_exhausted: ") and r.message.count("budget_exhausted") == 1
     if r.status != "ok":
         assert len(r.extra["series"]["t"]) >= 2 and r.extra["reason"]
 

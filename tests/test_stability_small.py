@@ -76,6 +76,9 @@ def test_hard_cases_never_crash_hang_or_return_nan(route, pool):
     # model accepted means the route hit its own domain checks on an iterate (a numerical failure)
     rejected = [r for r in solved if r["status"] == "invalid_input"]
     assert not rejected, "\n".join(_describe(r) for r in rejected[:3])
+    # every verdict other than "ok" names its reason in a machine-readable label
+    unlabelled = [r for r in solved if r["status"] != "ok" and r["reason"] == "unlabelled"]
+    assert not unlabelled, "\n".join(_describe(r) for r in unlabelled[:3])
     not_json = [r for r in solved if not r["summary_ok"]]
     assert not not_json, "\n".join(_describe(r) + r.get("summary_error", "") for r in not_json[:3])
     # the sample must reach the solver: model rejections are the loader's job and stay a minority

@@ -172,7 +172,7 @@ def relax(
                      f"{steps + rejected} time steps reached max_steps = {max_steps}" if steps + rejected >= max_steps else
                      f"hang guard: wall {wall:.1f} s > time_limit_s = {time_limit_s:g} s")
             verdict = BUDGET_EXHAUSTED
-            reason = f"{BUDGET_EXHAUSTED}: {which} before a verdict (t = {t:.4g}); last relative rate {rate:.3g}"
+            reason = f"{which} before a verdict (t = {t:.4g}); last relative rate {rate:.3g}"
             break
         u_old, T_old, nu_old = eqs.u.value.copy(), eqs.T.value.copy(), d.nu.copy()
         Tb_old, Tt_old, d_old = T_b, T_t, d

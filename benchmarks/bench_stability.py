@@ -493,17 +493,7 @@ def summarise(rows: list[dict[str, Any]]) -> dict[str, Any]:
 
 def _reproducers(rs: list[dict[str, Any]], per_kind: int = 5) -> dict[str, list[dict[str, Any]]]:
     """The first few cases of each defect kind, with what is needed to rerun them."""
-    kinds = {
-        "traceback": lambda r: r["outcome"] == "traceback",
-        "hang": lambda r: r["outcome"] == "hang",
-        "worker_died": lambda r: r["outcome"] == "worker_died",
-        "unclassified": lambda r: r["outcome"] == "unclassified",
-        "nan_in_ok": lambda r: bool(r.get("nonfinite_ok")),
-        "implausible_ok": lambda r: bool(r.get("implausible_ok")),
-        "summary_not_strict_json": lambda r: r.get("summary_ok") is False,
-        "invalid_input_on_accepted_model": lambda r: r.get("status") == "invalid_input",
-        "unlabelled_non_ok": lambda r: r.get("status") not in (None, "ok") and r.get("reason") == "unlabelled",
-    }
+    kinds = DEFECT_KINDS
     out = {}
     for kind, pred in kinds.items():
         hits = [r for r in rs if pred(r)]
@@ -513,6 +503,37 @@ def _reproducers(rs: list[dict[str, Any]], per_kind: int = 5) -> dict[str, list[
                                        "implausible_ok", "traceback", "wall")}
                 for r in hits[:per_kind]]
     return out
+
+
+#: what counts as a defect of a case row (the summary's reproducers; `prune` keeps these)
+DEFECT_KINDS = {
+        "traceback": lambda r: r["outcome"] == "traceback",
+        "hang": lambda r: r["outcome"] == "hang",
+        "worker_died": lambda r: r["outcome"] == "worker_died",
+        "unclassified": lambda r: r["outcome"] == "unclassified",
+        "nan_in_ok": lambda r: bool(r.get("nonfinite_ok")),
+        "implausible_ok": lambda r: bool(r.get("implausible_ok")),
+        "summary_not_strict_json": lambda r: r.get("summary_ok") is False,
+        "invalid_input_on_accepted_model": lambda r: r.get("status") == "invalid_input",
+        "unlabelled_non_ok": lambda r: r.get("status") not in (None, "ok") and r.get("reason") == "unlabelled",
+}
+
+
+def prune(out_dir: Path) -> dict[str, tuple[int, int]]:
+    """Rewrite each case file with the rows of its newest code version and, of older versions,
+    only the defect rows (what `--recheck` reruns): the files stay ~1000 rows per route instead
+    of growing by a full sample per code change. Returns route -> (rows before, rows after)."""
+    done = {}
+    for route in routes.ROUTES:
+        path = cases_file(out_dir, route)
+        rows = load_rows(path)
+        if not rows:
+            continue
+        newest = rows[-1]["code"]
+        keep = [r for r in rows if r["code"] == newest or any(pred(r) for pred in DEFECT_KINDS.values())]
+        _atomic(path, "".join(json.dumps(r) + "\n" for r in keep))
+        done[route] = (len(rows), len(keep))
+    return done
 
 
 def write_outputs(rows: list[dict[str, Any]], out_dir: Path, meta: dict[str, Any], figure: bool = True) -> dict[str, Any]:
@@ -708,6 +729,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--summary-only", action="store_true", help="rewrite the summary from the case files, run nothing")
     ap.add_argument("--recheck", action="store_true",
                     help="rerun every defect found (any code version) on today's code -> stability_recheck.json")
+    ap.add_argument("--prune", action="store_true",
+                    help="drop the rows of older code versions except their defects, then summarise")
     a = ap.parse_args(argv)
     names = a.routes.split(",") if a.routes else [r for r in ROUTE_ORDER if r in routes.available()]
     for r in names:
@@ -726,6 +749,10 @@ def main(argv: list[str] | None = None) -> int:
         for route, r in recheck(Path(a.out), a.hang_guard).items():
             print(f"{route}: {r['rechecked']} defect cases rechecked, {r['still_defects']} still defects")
         return 0
+    if a.prune:
+        for route, (before, after) in prune(Path(a.out)).items():
+            print(f"{route}: {before} rows -> {after} (older code: defects only)")
+        a.summary_only = True
     if a.summary_only:
         doc = write_summary(Path(a.out), a.n, a.seed, a.hang_guard, a.small)
     else:

@@ -512,6 +512,9 @@ def export_run(run_dir: str | Path, dest: str | Path = RESULTS_DIR, log: Callabl
     sid, relabel = filed_id(prov)
     final = entry_dir(dest, fid, engine, sid)
     final.parent.mkdir(parents=True, exist_ok=True)
+    # staging folders of this entry left by an export that was killed (one export of an entry at a time)
+    for stale in final.parent.glob(f".{sid}.export.*"):
+        shutil.rmtree(stale, ignore_errors=True)
     stage = Path(tempfile.mkdtemp(dir=final.parent, prefix=f".{sid}.export."))
     try:
         names, profiles = [], {}
@@ -631,10 +634,44 @@ def _legacy_dir(results_root: Path, fidelity: str, engine: str, scenario: str) -
     return d if prov.get("engine", "yade") == engine else None
 
 
-def load_entry(results_root: str | Path, fidelity: str, engine: str, scenario: str) -> Entry | None:
-    """The committed entry of (fidelity, engine, scenario) if present and intact, else None."""
+class CorruptEntry(ValueError):
+    """A committed entry whose files do not match its manifest (the message names them)."""
+
+
+def manifest_problems(d: str | Path) -> list[str]:
+    """What is wrong with the manifest of entry ``d``: each listed file missing or with another
+    sha256 than recorded, or the manifest unreadable; [] for an intact entry."""
+    import hashlib
+
+    d = Path(d)
+    try:
+        man = json.loads((d / "manifest.json").read_text())
+        files = dict(man.get("files", {}))
+    except (OSError, ValueError, TypeError, AttributeError) as exc:
+        return [f"{d / 'manifest.json'}: unreadable ({type(exc).__name__}: {exc})"]
+    out = []
+    for name, digest in sorted(files.items()):
+        try:
+            got = hashlib.sha256((d / name).read_bytes()).hexdigest()
+        except OSError:
+            out.append(f"{d / name}: missing (listed in manifest.json)")
+            continue
+        if got != digest:
+            out.append(f"{d / name}: sha256 {got[:12]}... differs from manifest.json's {str(digest)[:12]}...")
+    return out
+
+
+def load_entry(results_root: str | Path, fidelity: str, engine: str, scenario: str,
+               strict: bool = False) -> Entry | None:
+    """The committed entry of (fidelity, engine, scenario) if present and intact, else None.
+
+    An entry with a manifest that its files do not match is not used; with ``strict`` that raises
+    `CorruptEntry` naming each file and its checksum instead of returning None."""
     d = entry_dir(results_root, fidelity, engine, scenario)
     man = read_manifest(d) if (d / "manifest.json").exists() else None
+    if man is None and strict and (d / "manifest.json").exists():
+        problems = manifest_problems(d)
+        raise CorruptEntry(f"corrupt DEM entry {d}: " + "; ".join(problems or ["manifest does not verify"]))
     if man is not None:
         pay = man.get("payload", {})
         try:
@@ -665,6 +702,11 @@ def entry_of(results_root: str | Path, fidelity: str, engine: str, sc) -> tuple[
 
     e = load_entry(results_root, fidelity, engine, sc.id)
     if e is None:
+        d = entry_dir(results_root, fidelity, engine, sc.id)
+        problems = manifest_problems(d) if (d / "manifest.json").exists() else []
+        if problems:  # present but corrupt: say so, instead of reporting "no DEM data"
+            return None, (f"the committed entry {d} does not match its manifest and is not used: "
+                          + "; ".join(problems[:3]))
         return None, None
     ran = e.provenance.get("effective_scenario")
     if not ran or not hasattr(sc, "dem_mismatch"):  # unrecorded, or not a scene object: nothing to check

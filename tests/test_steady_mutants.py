@@ -301,13 +301,30 @@ def test_non_finite_values_only_count_inside_the_tested_span():
     v = steady.steady_verdict(T, {"h": KE, "KE": y}, 60.0, 0.02)
     assert (v.steady, v.reason, v.window, v.tol) == (False, "KE has non-finite values", 60.0, 0.02)
     assert set(v.series) == {"h"}  # the series tested before it are kept
-    y = KE.copy()
-    y[T < 40.0 - 1e-9] = np.inf  # everything before the window, up to its first sample: outside
-    v = steady.steady_verdict(T, {"KE": y}, 60.0, 0.02)
+    t = 0.25 * np.arange(401.0)  # exact in binary: the window's first sample is t = 40 exactly
+    y = 100.0 + ar1(401, 1.0, 0.2, 13)
+    y[t < 40.0] = np.inf  # everything before the window, up to the sample just before it (39.75): outside
+    v = steady.steady_verdict(t, {"KE": y}, 60.0, 0.02)
     assert v.steady and "non-finite" not in v.reason
     # with max_window, the span checked for non-finite values is the longest window
-    v = steady.steady_verdict(T, {"KE": y}, 60.0, 0.02, max_window=80.0)
+    v = steady.steady_verdict(t, {"KE": y}, 60.0, 0.02, max_window=80.0)
     assert v.reason == "KE has non-finite values"
+
+
+def test_single_precision_series_are_analysed_in_double_precision():
+    # DEM series may be stored in float32; the test converts them to float64 first, so the result
+    # is that of the same (float32-representable) values given as float64, exactly
+    # (t from 0.1: the float32 difference t[-1] − t[0] would round, the float64 one of the same values not)
+    t32 = (0.1 + 0.2 * np.arange(2000)).astype(np.float32)
+    assert float(t32[-1] - t32[0]) != float(t32[-1]) - float(t32[0])
+    y32 = (1000.0 + ar1(2000, 20.0, 10.0, 14)).astype(np.float32)
+    t64, y64 = t32.astype(np.float64), y32.astype(np.float64)
+    a = steady.steady_verdict(t32, {"KE": y32}, 100.0, 0.01, max_window=300.0)
+    b = steady.steady_verdict(t64, {"KE": y64}, 100.0, 0.01, max_window=300.0)
+    assert a.to_dict() == b.to_dict()
+    assert steady.window_verdict(t32, {"KE": y32}, 0.01) == steady.window_verdict(t64, {"KE": y64}, 0.01)
+    assert steady.correlation_time(t32, y32) == steady.correlation_time(t64, y64)
+    assert steady.drift_interval(t32, y32) == steady.drift_interval(t64, y64)
 
 
 # ---------------------------------------------------------------- window_verdict
@@ -357,3 +374,17 @@ def test_window_verdict_texts_of_drifting_and_open():
     v = steady.steady_verdict(t, {"KE": y}, span, 0.01)
     assert out["verdict"] == "open"
     assert out["reason"] == "no drift beyond the tolerance detected, none ruled out: " + v.reason
+
+
+def test_a_drift_exactly_at_the_tolerance_is_not_called_drifting():
+    # "drifting" needs |D| − H_d > tol (strictly), H_d = H t_{0.99}/t_{0.95}: with tol set to
+    # exactly |D| − H_d of this window (D, H do not depend on tol), the window is not drifting;
+    # one ulp below that tol, it is.
+    t = np.arange(0.0, 500.0, 0.2)
+    y = 45800.0 * (1.0 + 0.04 * t / 500.0 + ar1(len(t), 20.0, 0.01, 15))
+    r = steady.window_verdict(t, {"KE": y}, 0.01)["series"]["KE"]
+    strict = float(stats.t.ppf(0.99, 6)) / float(stats.t.ppf(0.95, 6))
+    edge = abs(r["drift"]) - strict * r["ci_half"]
+    assert 0.01 < edge < 0.1
+    assert steady.window_verdict(t, {"KE": y}, edge)["verdict"] != "drifting"
+    assert steady.window_verdict(t, {"KE": y}, edge - math.ulp(edge))["verdict"] == "drifting"

@@ -52,6 +52,7 @@ GROUPS = {
 # Surviving mutants that cannot change what a caller observes, per module: name -> (a fragment of
 # the mutated line, the reason). Reviewed by hand against `mutmut show NAME`.
 _INF = "float('INF') is float('inf'): the same value"
+_NAN = "float('NAN') is float('nan'): the same value"
 _TAU = ("unreachable branch: tau = n se^2/var0 x dt with var0 > 0 (or 1 sample when var0 = 0) and dt > 0; "
         "tau = 0 would need a blocking level whose block means are all exactly equal while the "
         "detrended series is not constant, which least-squares residuals never give")
@@ -98,6 +99,20 @@ ACCEPTED_EQUIVALENT: dict[str, dict[str, tuple[str, str]]] = {
                                      "the same printed number"),
         "continuum.algebraic.x_solve__mutmut_53": (
             "model.nu_c - 1e-6, 2001)", "as mutmut_49: the maximum is the first sample, whatever the count"),
+    },
+    "harness/top_layer.py": {
+        "harness.top_layer.x__above__mutmut_2": (
+            "keep = z >= z_t", "a z_t on a grid node enters twice: one more trapezoid of width 0"),
+        "harness.top_layer.x__crossing__mutmut_33": ('return float("NAN")', _NAN),
+        "harness.top_layer.x_balance_at__mutmut_21": ('nan = float("NAN")', _NAN),
+        "harness.top_layer.x_values_at__mutmut_32": ('out[f"{name}_t_se"] = float("NAN")', _NAN),
+        "harness.top_layer.x_values_at__mutmut_206": ('else float("NAN")', _NAN),
+    },
+    "continuum/constitutive.py": {
+        "continuum.constitutive.x_check_nu__mutmut_22": (
+            "if (arr.ndim) or True else float(arr)",
+            "for a 0-d array, arr[bad] with a 0-d True mask is the 1-element array [arr], so .flat[0] == "
+            "float(arr): the same value quoted"),
     },
     "harness/energy_budget.py": {
         "harness.energy_budget.x__col__mutmut_9": (

@@ -78,10 +78,12 @@ def top_heights(profile: Mapping[str, Any], nu_core: float, fraction: float = 0.
 
 
 def _ratio(num, num_se, den, den_se):
-    r = num / den
-    with np.errstate(divide="ignore", invalid="ignore"):
-        rel = math.hypot(num_se / num if num else math.inf, den_se / den if den else math.inf)
-    return float(r), float(abs(r) * rel)
+    """r = num/den and its first-order standard error ((se_num/den)^2 + (num se_den/den^2)^2)^1/2,
+    finite at num = 0; a zero denominator gives r = +-inf (NaN for 0/0) with an infinite error."""
+    num, num_se, den, den_se = float(num), float(num_se), float(den), float(den_se)
+    if den == 0:
+        return (math.copysign(math.inf, num) if num else math.nan), math.inf
+    return num / den, math.hypot(num_se / den, num * den_se / den**2)
 
 
 def values_at(profile: Mapping[str, Any], z_t: float, theta_deg: float) -> dict[str, float]:

@@ -374,7 +374,7 @@ def test_solve_no_steady_state_result_fields(inversion):
     sp_max = float(np.max(algebraic.stress_ratio_full(m, np.linspace(1e-3, m.nu_c - 1e-6, 100001))))
     assert r.message == (f"s/p = tan(theta) = {TAN(m):.4f} has no root in (0, nu_c) ({inversion} relation; "
                          f"max s/p on the full relation = {sp_max:.4f}): no steady uniform flow, the flow accelerates")
-    assert r.extra == {"inversion": inversion, "nu_eq45": None, "nu_full": None}
+    assert r.extra == {"inversion": inversion, "nu_eq45": None, "nu_full": None, "reason": "no_root"}
     assert 0 < r.wall_time_s <= elapsed
 
 

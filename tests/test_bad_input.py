@@ -432,6 +432,46 @@ def test_full_disk_real_tmpfs(tmp_path, capsys):
         subprocess.run(["umount", str(mnt)], capture_output=True)
 
 
+@pytest.mark.skipif(not _can_mount_tmpfs(), reason="needs root to mount a small tmpfs")
+@pytest.mark.skipif(shutil.which("lmp") is None, reason="LAMMPS (lmp) not installed")
+def test_a_dem_run_on_a_full_disk_stops_with_its_state_and_resumes(tmp_path):
+    # A real LAMMPS smoke run in a 400 kB tmpfs: the first segment's checkpoint (~90 kB) fits, the
+    # second segment's files do not. The run must stop with exit 1 and one message that says the
+    # disk is full, where, and what the saved state holds (its steps, not 0); after the file system
+    # is enlarged the same command resumes from that state and completes.
+    mnt = tmp_path / "small"
+    mnt.mkdir()
+    if subprocess.run(["mount", "-t", "tmpfs", "-o", "size=400k", "tmpfs", str(mnt)], capture_output=True).returncode:
+        pytest.skip("mount -t tmpfs failed here (container without CAP_SYS_ADMIN)")
+    cmd = HARNESS + ["run", "en0.5-th26", "--fidelity", "smoke", "--engine", "lammps", "--root", str(mnt),
+                     "--segment-t", "2", "--json", "--quiet"]
+    try:
+        p = subprocess.run(cmd, capture_output=True, text=True, timeout=900)
+        assert p.returncode == 1, p.stderr[-2000:]
+        out = json.loads(p.stdout)
+        assert out["status"] == "failed" and out["failure"] == "os_error", out
+        assert "No space left on device" in out["message"] and str(mnt) in out["message"], out["message"]
+        assert "run again to resume" in out["message"] and out["steps"] > 0, out
+        run_dir = mnt / "lammps" / "en0.5-th26" / "smoke"
+        saved = json.loads((run_dir / "state.json").read_text())
+        assert out["steps"] == saved["steps"]
+        subprocess.run(["mount", "-o", "remount,size=64m", str(mnt)], check=True)
+        p = subprocess.run(cmd, capture_output=True, text=True, timeout=900)
+        assert p.returncode == 0, p.stderr[-2000:]
+        done = json.loads(p.stdout)
+        assert done["status"] in ("ok", "not_steady")
+        st = json.loads((run_dir / "state.json").read_text())
+        assert st["phase"] == "done" and st["resumes"] >= 1
+        assert not list(run_dir.rglob("*.tmp")), "temporary files left behind"
+        # nothing counted twice: the segment cut by the full disk was redone once, and the steps
+        # reported are the listed segments' (each name once)
+        names = [s["name"] for s in st["segments"]]
+        assert len(names) == len(set(names))
+        assert done["steps"] == st["steps"] == sum(s["steps"] for s in st["segments"])
+    finally:
+        subprocess.run(["umount", str(mnt)], capture_output=True)
+
+
 # ---------------------------------------------------------------------- a closed output pipe
 def _closed_pipe_run(argv: list[str]) -> tuple[int, str]:
     r, w = os.pipe()

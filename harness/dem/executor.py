@@ -63,8 +63,31 @@ def run_task(task: RunTask) -> RunResult:
     except Exception as exc:  # noqa: BLE001 - one broken task must not sink a sweep
         sid = getattr(task.scenario, "id", str(task.scenario))
         fname = getattr(task.fidelity, "name", str(task.fidelity))
-        return RunResult("failed", str(result_dir(sid, fname, task.root, task.engine)), message=f"{type(exc).__name__}: {exc}",
+        d = result_dir(sid, fname, task.root, task.engine)
+        if isinstance(exc, OSError):
+            return _os_failure(exc, d, sid, fname)
+        return RunResult("failed", str(d), message=f"{type(exc).__name__}: {exc}",
                          scenario=sid, fidelity=fname, failure="exception")
+
+
+def _os_failure(exc: OSError, run_dir, sid: str, fname: str) -> RunResult:
+    """A run stopped by the operating system (disk full, permissions): the file it names (or the
+    run folder), and what the saved state still holds - the run resumes from it when run again."""
+    import json
+    from pathlib import Path
+
+    try:
+        st = json.loads((Path(run_dir) / "state.json").read_text())
+    except (OSError, ValueError):
+        st = {}
+    where = exc.filename or f"a file under {run_dir}"
+    saved = (f"the saved state (t = {float(st['t']):.4g} (d/g)^1/2, segment {st.get('segment')}, "
+             f"{int(st.get('steps') or 0)} steps) is intact: free the space and run again to resume from it"
+             if st.get("t") is not None else "no state was saved yet: run again when the cause is fixed")
+    msg = f"OSError: [Errno {exc.errno}] {exc.strerror or exc} while writing {where}; {saved}"
+    steps, wall = int(st.get("steps") or 0), float(st.get("wall_s") or 0.0)
+    return RunResult("failed", str(run_dir), steps=steps, wall_s=wall, steps_per_s=steps / wall if wall > 0 else 0.0,
+                     message=msg, scenario=sid, fidelity=fname, failure="os_error")
 
 
 class LocalExecutor:

@@ -53,6 +53,9 @@ GROUPS = {
 # the mutated line, the reason). Reviewed by hand against `mutmut show NAME`.
 _INF = "float('INF') is float('inf'): the same value"
 _NAN = "float('NAN') is float('nan'): the same value"
+_EINSUM = "einsum accepts upper-case subscripts: the same contraction"
+_ERRSTATE = "no invalid operation on finite (non-overflowing) sums: NaN operands set no flag"
+_XY = "the xy component feeds only sk_xy, which no output field reads"
 _TAU = ("unreachable branch: tau = n se^2/var0 x dt with var0 > 0 (or 1 sample when var0 = 0) and dt > 0; "
         "tau = 0 would need a blocking level whose block means are all exactly equal while the "
         "detrended series is not constant, which least-squares residuals never give")
@@ -99,6 +102,42 @@ ACCEPTED_EQUIVALENT: dict[str, dict[str, tuple[str, str]]] = {
                                      "the same printed number"),
         "continuum.algebraic.x_solve__mutmut_53": (
             "model.nu_c - 1e-6, 2001)", "as mutmut_49: the maximum is the first sample, whatever the count"),
+    },
+    "harness/cg/fields.py": {
+        "harness.cg.fields.x__contact_terms__mutmut_5": ("jj = np.where(None, 0, j)", "wall rows get jj = -1 (a valid index, N >= 1); fj still uses `wall`, and jj of a wall row is never read: wall rows are never in `a` or `bnd2`"),
+        "harness.cg.fields.x__contact_terms__mutmut_56": ('np.einsum("IJ,IJ->I"', _EINSUM),
+        "harness.cg.fields.x__contact_terms__mutmut_89": ('np.einsum("IJ,IJ->I", Fb, ub)', _EINSUM),
+        "harness.cg.fields.x__final_fields__mutmut_17": ('np.errstate(divide=None, invalid="ignore")', "no division by zero can occur: every divisor is 3.0 or rho, which is NaN where <= EMPTY max and > 0 elsewhere; NaN operands set no FP flags"),
+        "harness.cg.fields.x__final_fields__mutmut_18": ('np.errstate(divide="ignore", invalid=None)', _ERRSTATE),
+        "harness.cg.fields.x__final_fields__mutmut_19": ('np.errstate(invalid="ignore")', "as mutmut_17"),
+        "harness.cg.fields.x__final_fields__mutmut_20": ('np.errstate(divide="ignore", )', _ERRSTATE),
+        "harness.cg.fields.x__local_fields__mutmut_105": ('np.errstate(divide=None, invalid="ignore")', "V and dV divide by np.where(empty, 1.0, rho): 1 or rho > EMPTY max(rho) >= 0 (max = 0 makes every node empty); no division by zero"),
+        "harness.cg.fields.x__local_fields__mutmut_106": ('np.errstate(divide="ignore", invalid=None)', _ERRSTATE),
+        "harness.cg.fields.x__local_fields__mutmut_107": ('np.errstate(invalid="ignore")', "as mutmut_105"),
+        "harness.cg.fields.x__local_fields__mutmut_108": ('np.errstate(divide="ignore", )', _ERRSTATE),
+        "harness.cg.fields.x__local_fields__mutmut_124": ("dens[2:5] / np.where(None, 1.0, rho)", "the inner quotient at empty nodes is discarded by the outer np.where(empty, 0.0, ...); divide warnings are silenced by the enclosing errstate"),
+        "harness.cg.fields.x__local_fields__mutmut_130": ("dens[2:5] / np.where(empty, 2.0, rho)", "the inner divisor at empty nodes only: discarded by the outer np.where(empty, 0.0, ...)"),
+        "harness.cg.fields.x__local_fields__mutmut_143": ('"xy": dens[9]', _XY),
+        "harness.cg.fields.x__local_fields__mutmut_165": ('"xy": (1, 1)', _XY),
+        "harness.cg.fields.x__local_fields__mutmut_166": ('"xy": (0, 2)', _XY),
+        "harness.cg.fields.x__local_fields__mutmut_239": ("(g[1:5] - V * g[0])", "each gradient has 4 rows (dmom): g[1:5] is g[1:4]"),
+        "harness.cg.fields.x__local_fields__mutmut_242": ("/ np.where(None, 1.0, rho)) for k, g in grad.items()", "as mutmut_124 for dV: the empty-node quotient is discarded, warnings silenced"),
+        "harness.cg.fields.x__local_fields__mutmut_248": ("/ np.where(empty, 2.0, rho)) for k, g in grad.items()", "as mutmut_130 for dV"),
+        "harness.cg.fields.x__local_fields__mutmut_360": ("with np.errstate(invalid=None):", "V, sc, pt and dV are finite there: no invalid operation without overflow"),
+        "harness.cg.fields.x__local_fields__mutmut_454": ("np.full_like(rho, None)", "full_like of a float array with None fills NaN: the same array"),
+        "harness.cg.fields.x__span_nodes__mutmut_18": ("(np.arange(n) - 0.5) * (Ly / n)", "periodic y: the nodes shift by one spacing, the same node set modulo L_y; the image sums make the fields L_y-periodic (measured: rounding, 4e-16)"),
+        "harness.cg.fields.x__span_nodes__mutmut_20": ("(np.arange(n) + 1.5) * (Ly / n)", "as mutmut_18"),
+        "harness.cg.fields.x__span_nodes__mutmut_48": ("n += (n - 1) % 2", "(n - 1) % 2 == (n + 1) % 2 for every integer n"),
+        "harness.cg.fields.x__span_nodes__mutmut_67": ("wts[2:-2:2]", "n is odd here: the even interior indices 2..n-3 are the same with stop n-2 or n-1"),
+        "harness.cg.fields.x_boundary_work__mutmut_4": ('float("NAN")', _NAN),
+        "harness.cg.fields.x_boundary_work__mutmut_74": ('np.einsum("IJ,IJ->", F, v)', _EINSUM),
+        "harness.cg.fields.x_boundary_work__mutmut_9": ("jj = np.where(None, 0, j)", "wall rows get jj = -1 (valid index); fj still uses `wall`; wall rows are never in b2, the only place jj is read"),
+        "harness.cg.fields.x_uses_lattice__mutmut_6": ("z.size >= 2 and", "accepted, equal to ~1e-14 not bit for bit: a 2-node increasing grid is uniform and the lattice is exact on it (measured 1.1e-14, the documented agreement of the two paths)"),
+        "harness.cg.fields.xǁCGSpecǁ__post_init____mutmut_14": ('float("NAN")', _NAN),
+        "harness.cg.fields.x__final_fields__mutmut_10": (">= EMPTY", "accepted, not strictly equivalent: differs only at the exact floating-point tie rho == 1e-10 max(rho) > 0"),
+        "harness.cg.fields.x_uses_lattice__mutmut_12": ("<", "accepted, not strictly equivalent: differs only at the exact tie ptp(dz) == 1e-9 dz[0], and then only in the path (direct instead of lattice), whose fields agree to ~1e-14"),
+        "harness.cg.fields.x_uses_lattice__mutmut_15": ("dz[1]", "accepted, not strictly equivalent: the two thresholds differ by at most 1e-9 ptp(dz), a window below one ulp of the spacings"),
+        "harness.cg.fields.x__span_nodes__mutmut_13": ("max(9,", "accepted, not strictly equivalent: 9 periodic y nodes instead of 8 when L_y < 4 w both meet the documented spacing <= w/2; the fields change by the trapezoid error only (measured 4e-11 in T, 3e-9 in Qz)"),
     },
     "harness/top_layer.py": {
         "harness.top_layer.x__above__mutmut_2": (

@@ -106,7 +106,7 @@ FIELDS = ("nu", "rho", "vx", "vy", "vz", "T", "p", "sxx", "syy", "szz", "sxz", "
 CONTACT_FIELDS = ("p", "sxx", "syy", "szz", "sxz", "Qz", "s", "Qz_c", "Gamma", "Gamma_base", "fbx", "prod",
                   "budget_defect", "fbz", "Pb")
 AXES = ("z", "yz")
-#: ratio fields (V, T, gamma_dot) are NaN where rho < EMPTY * max(rho) over the grid
+#: ratio fields (V, T, gamma_dot) are NaN where rho <= EMPTY * max(rho) over the grid
 EMPTY = 1e-10
 #: the default grid reaches this many w beyond the outermost flowing centre (Phi(-6) = 1e-9)
 GRID_REACH = 6.0
@@ -349,7 +349,9 @@ def _final_fields(loc: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
 
 
 def _span_nodes(snap: Snapshot, spec: CGSpec):
-    """y nodes and Simpson weights (summing to 1) of the spanwise average."""
+    """y nodes and Simpson weights (summing to 1) of the spanwise average: periodic y, the
+    midpoints of the fewest (at least 8) equal cells no wider than w/2; between sidewalls, the
+    coarsest odd Simpson grid (at least 3 nodes) over the interior with spacing <= w/2."""
     Ly = float(snap.box[1])
     h = 0.5 * spec.w
     if snap.periodic[1]:

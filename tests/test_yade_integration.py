@@ -105,7 +105,11 @@ def test_smoke_snapshots_format_and_no_escape(smoke_run):
         assert n == sc.n_flowing + sc.n_base and int(z["fixed"].sum()) == sc.n_base
         pos, box = z["pos"], z["box"]
         assert np.all(pos[:, :2] >= 0) and np.all(pos[:, 0] < box[0]) and np.all(pos[:, 1] < box[1])
-        assert np.all(pos[~z["fixed"], 2] > 0.5)  # nothing escaped through the base
+        # nothing escaped through the base: a flowing sphere may sink through a wide hole of the
+        # glued layer (the paper's 0.39 d mean gap) onto the floor plane, centre at 0.5 d less its
+        # overlap (< 0.05 d at the smoke level's k_n = 1e4 under its own weight and a few neighbours'),
+        # but never below it
+        assert np.all(pos[~z["fixed"], 2] > 0.45), np.sort(pos[~z["fixed"], 2])[:5]
         assert list(z["periodic"]) == [True, True, False]
         meta = json.loads(str(z["meta"]))
         assert meta["scenario"] == "en0.5-th26" and meta["contact"]["kn"] > 0

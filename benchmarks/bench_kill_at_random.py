@@ -18,7 +18,9 @@ waiting to be converted into snapshots, the segment). After the last attempt the
 1. have finished (``status.json``, state phase "done"), with the reference's status;
 2. have an energy series that is **continuous**: times strictly increasing, every step between
    0.5 and 1.5 log intervals (no gap, no duplicate from a replayed segment);
-3. have an **intact averaging window**: snapshots ``snap_000000 ...`` contiguous, as many as the
+3. list every segment once, contiguous, the steps being their sum (no replayed segment counted
+   twice);
+4. have an **intact averaging window**: snapshots ``snap_000000 ...`` contiguous, as many as the
    status reports, their times increasing by the level's snapshot interval, none before the window's
    start; the same number of steps as the reference (segments have fixed step counts, a killed one
    is replayed from its checkpoint).
@@ -137,7 +139,7 @@ def _snapshot_time(path: Path) -> float:
 
 
 def check_run(run_dir: Path, ref_dir: Path, log_dt: float, snapshot_dt: float) -> dict[str, Any]:
-    """The checks 1-3 of the module docstring; each is (passed, detail)."""
+    """The checks 1, 2 and 4 of the module docstring; each is (passed, detail)."""
     checks: dict[str, Any] = {}
     st = json.loads((run_dir / "state.json").read_text())
     status = json.loads((run_dir / "status.json").read_text()) if (run_dir / "status.json").exists() else {}
@@ -239,8 +241,16 @@ def campaign(work: Path, n_kills: int, export_kills: int, seed: int, scenario: s
     checks: dict[str, Any] = {"final_attempt_rc": (rc == 0, f"rc {rc} {err[-300:] if rc else ''}")}
     checks.update(check_run(run_dir, ref_dir, level.log_dt, level.snapshot_dt))
     st = json.loads((run_dir / "state.json").read_text())
-    checks["resumed_from_checkpoints"] = (st.get("resumes", 0) >= sum(1 for k in kills if k["killed"] and k["phase"] not in (None, "no state yet")),
-                                          f"state counts {st.get('resumes', 0)} resumes for {sum(k['killed'] for k in kills)} kills")
+    names = [g["name"] for g in st.get("segments", [])]
+    contiguous = names == [f"seg_{i:04d}" for i in range(1, len(names) + 1)]
+    summed = int(sum(g["steps"] for g in st.get("segments", []))) == int(st.get("steps") or -1)
+    # a resume is recorded when the resumed run first saves its state: one killed before that
+    # leaves no trace, so the count is at most the number of kills (and at least 1)
+    checks["segments_contiguous_once_each"] = (contiguous and summed and 1 <= int(st.get("resumes", 0)) <= len(kills),
+                                               f"{len(names)} segments seg_0001..{names[-1] if names else None} "
+                                               f"(contiguous {contiguous}), steps = sum of the segments' {summed}, "
+                                               f"{st.get('resumes', 0)} recorded resumes for "
+                                               f"{sum(k['killed'] for k in kills)} kills")
     exp = export_checks(run_dir, work, export_kills, rng, guard_s) if export_kills >= 0 else {}
     export_kill_rows = exp.pop("export_kills", [])
     checks.update(exp)

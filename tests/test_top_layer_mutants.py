@@ -207,7 +207,12 @@ def test_error_of_a_zero_ratio_is_the_numerators_error_over_the_denominator():
 def test_a_zero_denominator_gives_a_non_finite_ratio():
     prof = uniform(nu=0.3, T=0.0, Txx=0.0, Tyy=0.0, Tzz=0.0, p=0.039, s=0.02, Qz=-0.005)
     v = values_at(prof, 3.0, TH)
-    assert not math.isfinite(v["s_over_nuTtan"]) and not math.isfinite(v["Q_over_eq38"])
+    # a finite numerator over zero: an infinite ratio with the numerator's sign, an infinite error
+    assert v["s_over_nuTtan"] == math.inf and v["Q_over_eq38"] == -math.inf
+    assert v["s_over_nuTtan_se"] == math.inf
+    # 0/0 has no value at all
+    v = values_at(uniform(nu=0.3, T=0.0, Txx=0.0, Tyy=0.0, Tzz=0.0, p=0.039, s=0.0, Qz=0.0), 3.0, TH)
+    assert math.isnan(v["s_over_nuTtan"]) and math.isnan(v["Q_over_eq38"])
 
 
 def test_anisotropy_is_undefined_where_Txx_vanishes():

@@ -13,8 +13,11 @@ minutes on this machine; the ratio of a pair is measured under the same conditio
 - **bare**: one engine process from the same checkpoint to the same simulated end time, logging
   the energy at the same interval, nothing else.
 
-overhead = (harness wall / harness steps) / (bare wall / bare steps) - 1, per pair; the median of
-the pairs is reported (target <= 5 %). A continued run starts in the flow phase (no snapshots);
+overhead = (harness wall / harness steps) / (bare wall / bare steps) - 1, per pair (which of the two
+runs first alternates from pair to pair); the median of the pairs is reported (target <= 5 %).
+Beside it, the harness's own share of its wall time, between the engine processes
+(``between_segments_fraction`` = 1 - engine wall / harness wall), which a drift of the machine's
+speed between the two runs of a pair does not change. A continued run starts in the flow phase (no snapshots);
 the averaging phase's extra cost, the snapshots (dump every ``snapshot_dt``, conversion to .npz), is
 measured the same way on one engine segment with and without snapshots (``snapshot_overhead``).
 
@@ -129,13 +132,27 @@ def main(argv: list[str] | None = None) -> int:
         tmp = Path(tmp)
         script = tmp / getattr(eng, "script_name", "script.py")
         eng.write_script(script, sc, fid.name, contact)
+        t_end = None
         for k in range(a.pairs):
-            root = tmp / f"h{k}"
-            h = harness_attempt(a.scenario, entry, a.engine, a.segments, root, guard_s=4 * 3600)
-            shutil.rmtree(root, ignore_errors=True)
-            t_end = h["t_end"] if h["t_end"] > t_start else t_start + h["t_end"]
-            b = bare(eng, script, ck, sc.theta, t_end, fid.log_dt, tmp / f"b{k}")
-            shutil.rmtree(tmp / f"b{k}", ignore_errors=True)
+            # alternate which of the two runs first, so that a drift of the machine's speed within a
+            # pair does not always favour the same side
+            order = ("harness", "bare") if k % 2 == 0 else ("bare", "harness")
+            res = {}
+            for which in order:
+                if which == "harness":
+                    root = tmp / f"h{k}"
+                    res["harness"] = harness_attempt(a.scenario, entry, a.engine, a.segments, root, guard_s=4 * 3600)
+                    shutil.rmtree(root, ignore_errors=True)
+                    if t_end is None:
+                        hh = res["harness"]["t_end"]
+                        t_end = hh if hh > t_start else t_start + hh
+                else:
+                    if t_end is None:  # the bare run needs the harness's end time: one harness run first
+                        t_end = t_start + a.segments * fid.segment_t
+                    res["bare"] = bare(eng, script, ck, sc.theta, t_end, fid.log_dt, tmp / f"b{k}")
+                    shutil.rmtree(tmp / f"b{k}", ignore_errors=True)
+            h, b = res["harness"], res["bare"]
+            h["between_segments_fraction"] = 1.0 - h["engine_wall_s"] / h["wall_s"]
             ratio = (h["wall_s"] / h["steps"]) / (b["wall_s"] / b["steps"])
             pairs.append({"harness": h, "bare": b, "overhead": ratio - 1.0})
             print(f"pair {k}: harness {h['steps']} steps in {h['wall_s']:.1f} s ({h['segments']} segments, "
@@ -155,6 +172,10 @@ def main(argv: list[str] | None = None) -> int:
            "n_flowing": sc.n_flowing, "segment_t": fid.segment_t, "log_dt": fid.log_dt,
            "snapshot_dt": fid.snapshot_dt, "segments_per_attempt": a.segments, "start": str(entry.relative_to(ROOT)),
            "median_overhead": statistics.median(p["overhead"] for p in pairs),
+           # the harness's own time between engine processes (start-up, state, checks), a fraction of its
+           # wall time that does not depend on the machine's speed drifting between the two runs
+           "median_between_segments_fraction": statistics.median(p["harness"]["between_segments_fraction"]
+                                                                for p in pairs),
            "median_snapshot_overhead": statistics.median(p["overhead"] for p in snap),
            "target": 0.05, "pairs": pairs, "snapshot_pairs": snap,
            "command": f"benchmarks/bench_overhead.py --engine {a.engine} --pairs {a.pairs} --segments {a.segments}",

@@ -399,6 +399,7 @@ def build(results: dict[str, Any], out_dir: Path) -> Path:
         sections.append(("Existence, case by case (committed maps)", body))
     sections.append(extra.existence_committed(out_dir))
     sections.append(extra.bvp_states(out_dir))
+    sections.append(extra.calibrated_existence(out_dir))
 
     # Accuracy vs cost.
     cost = results.get("cost") or []

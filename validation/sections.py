@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import html
 import json
+import math
 import os
 from pathlib import Path
 from typing import Any
@@ -166,11 +167,14 @@ def _time_to_steady(rows: list[dict[str, Any]], running: list[dict[str, Any]], o
 
     groups: dict[tuple[str, str], list[tuple[str, float]]] = {}
     for r in list(rows) + [dict(r, set="in progress") for r in running]:
-        if r.get("t_steady") is None or r.get("set", "main") not in ("main", "in progress"):
+        kind = start_kind(r.get("start"))
+        # main entries, running ones, and a named set's repeat of a scene from a continuum start
+        if r.get("t_steady") is None or (r.get("set", "main") not in ("main", "in progress") and kind != "continuum"):
             continue
-        key = (r.get("level"), start_kind(r.get("start")))
-        groups.setdefault(key, []).append((f"{r.get('scenario')}" + (" (running)" if r.get("set") == "in progress" else ""),
-                                           float(r["t_steady"])))
+        key = (r.get("level"), kind)
+        tag = (" (running)" if r.get("set") == "in progress" else
+               f" ({r.get('set')})" if r.get("set", "main") not in ("main",) else "")
+        groups.setdefault(key, []).append((f"{r.get('scenario')}{tag}", float(r["t_steady"])))
     table = [{"level": lv, "start": kind, "runs": len(v), "median_t_steady": statistics.median(t for _, t in v),
               "min": min(t for _, t in v), "max": max(t for _, t in v),
               "scenes": "; ".join(f"{s} {t:.0f}" for s, t in sorted(v))}
@@ -637,6 +641,37 @@ def bvp_states(out_dir: Path, path: Path = layout.BVP_STATES) -> tuple[str, str]
     cols = ["top", "en", "theta", "map_status", "map_h", "verdict", "n_states", "h", "nu_max", "nu_t", "brackets",
             "polished", "wall_s"]
     return title, lead + report.table_html(rows, cols, "verdict")
+
+
+def calibrated_existence(out_dir: Path, path: Path = layout.RESULTS_DIR / "existence_calibrated.csv") -> tuple[str, str]:
+    """θ_max(e_n) with the printed laws and with the DEM-calibrated laws (validation/calibrated_existence.py)."""
+    title = "Existence with the DEM-calibrated laws: θ_max(e_n)"
+    rows = _read_csv_rows(path) if path.exists() else None
+    if not rows:
+        return title, _missing(f"{path.name} (python -m validation.calibrated_existence)")
+    report.write_table(out_dir, "existence_calibrated", rows)
+    pairs = {}
+    for r in rows:
+        pairs.setdefault((r["top"], r["en"]), {})[r["laws"]] = r.get("theta_max")
+    moved = "; ".join(f"{top}, e_n = {en:g}: {_deg(d.get('printed'))} → {_deg(d.get('calibrated'))}"
+                      for (top, en), d in sorted(pairs.items()) if "calibrated" in d) or "none"
+    lead = ("<p>The largest inclination with a steady BVP solution (continuation in θ from 20°, each solve "
+            "started from its neighbour, bisected to 1/16°), with the printed laws and with the laws of "
+            "eqs. 21–24 scaled by the factors the DEM's dense cores give at that e_n (the calibrated model "
+            "variant; factors <code>k_p</code>, <code>k_s</code>, <code>k_gamma</code>, <code>k_q</code> in the "
+            f"table). Printed → calibrated: {html.escape(moved)}. A change here is how far the DEM-calibrated "
+            "laws move claim 1a's existence range; <code>limit</code> says what ends the branch. Source: "
+            f"{html.escape(path.name)}.</p>")
+    cols = ["top", "en", "laws", "theta_max", "limit", "k_p", "k_s", "k_gamma", "k_q", "solves", "wall_s"]
+    return title, lead + report.table_html(rows, cols)
+
+
+def _deg(v) -> str:
+    try:
+        x = float(v)
+    except (TypeError, ValueError):
+        return "none"
+    return f"{x:.2f}°" if math.isfinite(x) else "none"
 
 
 def stability(out_dir: Path, path: Path = STABILITY_JSON, bad_input: Path = BAD_INPUT_DOC) -> tuple[str, str]:

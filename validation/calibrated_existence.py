@@ -1,0 +1,85 @@
+"""θ_max(e_n) of EKT with the printed laws and with the DEM-calibrated laws, side by side.
+
+For each top closure (printed, full_pressure) and e_n of the paper, `continuum.continuation.theta_max`
+(BVP, each solve started from its converged neighbour, the bracket bisected to 1/16°) is run on
+the paper's model twice: with the printed constitutive laws, and with the DEM-calibrated factors
+(k_p, k_s, k_gamma, k_q of eqs. 21–24, the paper scenes' dense-core fit of this e_n, read from
+the committed report's ``law_factors.json``; `validation.stage_calibrated.law_factors`). The
+difference is how far the DEM-calibrated laws move claim 1a's existence range. The calibrated
+model is a named variant, never the default. Units d = ρ_p = g = 1; θ in degrees.
+
+Resumable: one row per (top, e_n, laws), written atomically after each; ``--force`` redoes them.
+Writes ``validation/results/existence_calibrated.csv`` and ``.json``.
+
+Usage: ``python -m validation.calibrated_existence [--closures printed,full_pressure] [--en 0.5,0.6,0.7] [--force]``
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import json
+import time
+
+from harness import layout
+
+from continuum import continuation
+from continuum.fileio import atomic_write_csv, atomic_write_text
+from continuum.model import EKTModel
+
+CSV = layout.RESULTS_DIR / "existence_calibrated.csv"
+JSON = CSV.with_suffix(".json")
+FACTORS = layout.RESULTS_DIR / "report_paper" / "law_factors.json"
+CLOSURES = ("printed", "full_pressure")
+EN = (0.5, 0.6, 0.7)
+KS = ("k_p", "k_s", "k_gamma", "k_q")
+COLUMNS = ("top", "en", "laws", "theta_max", "limit", "bracket_lo", "bracket_hi", *KS, "solves", "wall_s", "message")
+#: Continuation settings (the existence maps' resolution is 1°; this bisects further).
+THETA_START, RESOLUTION = 20.0, 1.0 / 16
+
+
+def _load() -> dict[tuple[str, float, str], dict]:
+    if not CSV.exists():
+        return {}
+    return {(r["top"], float(r["en"]), r["laws"]): r for r in csv.DictReader(CSV.open())}
+
+
+def one(top: str, en: float, laws: str, factors: dict[str, float]) -> dict:
+    ks = {k: float(factors[k]) for k in KS} if laws == "calibrated" else {k: 1.0 for k in KS}
+    model = EKTModel(en=en, theta_deg=THETA_START, top=top, **ks)
+    t0 = time.perf_counter()
+    res = continuation.theta_max(model, route="bvp", theta_start=THETA_START, resolution=RESOLUTION)
+    br = res.get("bracket") or [None, None]
+    return {"top": top, "en": en, "laws": laws, "theta_max": res.get("theta_max"), "limit": res.get("limit"),
+            "bracket_lo": br[0], "bracket_hi": br[1], **ks, "solves": len(res.get("trace") or []),
+            "wall_s": round(time.perf_counter() - t0, 1), "message": res.get("message")}
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--closures", default=",".join(CLOSURES))
+    ap.add_argument("--en", default=",".join(str(e) for e in EN))
+    ap.add_argument("--force", action="store_true")
+    a = ap.parse_args(argv)
+    by_en = json.loads(FACTORS.read_text())["by_en"]
+    rows = _load()
+    for top in a.closures.split(","):
+        for en in (float(x) for x in a.en.split(",")):
+            for laws in ("printed", "calibrated"):
+                key = (top, en, laws)
+                if key in rows and not a.force:
+                    continue
+                if laws == "calibrated" and f"{en:g}" not in by_en:
+                    continue
+                r = one(top, en, laws, by_en.get(f"{en:g}", {}))
+                rows[key] = r
+                print(f"{top} e_n={en:g} {laws}: theta_max {r['theta_max']} ({r['limit']}) {r['wall_s']} s", flush=True)
+                ordered = [rows[k] for k in sorted(rows, key=lambda k: (k[0], k[1], k[2] != "printed"))]
+                atomic_write_csv(CSV, ordered, COLUMNS)
+                atomic_write_text(JSON, json.dumps({"rows": ordered, "factors": str(FACTORS.relative_to(layout.REPO)),
+                                                    "theta_start": THETA_START, "resolution": RESOLUTION}, indent=1) + "\n")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

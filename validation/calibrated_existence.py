@@ -1,7 +1,8 @@
 """θ_max(e_n) of EKT with the printed laws and with the DEM-calibrated laws, side by side.
 
 For each top closure (printed, full_pressure) and e_n of the paper, `continuum.continuation.theta_max`
-(BVP, each solve started from its converged neighbour, the bracket bisected to 1/16°) is run on
+(BVP, from the lowest θ where the committed existence map has a steady state, each solve started
+from its converged neighbour, the bracket bisected to 1/16°) is run on
 the paper's model twice: with the printed constitutive laws, and with the DEM-calibrated factors
 (k_p, k_s, k_gamma, k_q of eqs. 21–24, the paper scenes' dense-core fit of this e_n, read from
 the committed report's ``law_factors.json``; `validation.stage_calibrated.law_factors`). The
@@ -33,8 +34,9 @@ FACTORS = layout.RESULTS_DIR / "report_paper" / "law_factors.json"
 CLOSURES = ("printed", "full_pressure")
 EN = (0.5, 0.6, 0.7)
 KS = ("k_p", "k_s", "k_gamma", "k_q")
-COLUMNS = ("top", "en", "laws", "theta_max", "limit", "bracket_lo", "bracket_hi", *KS, "solves", "wall_s", "message")
-#: Continuation settings (the existence maps' resolution is 1°; this bisects further).
+COLUMNS = ("top", "en", "laws", "theta_start", "theta_max", "limit", "bracket_lo", "bracket_hi", *KS, "solves", "wall_s", "message")
+#: Continuation settings (the existence maps' resolution is 1°; this bisects further); THETA_START
+#: only where the map has no steady state at that e_n.
 THETA_START, RESOLUTION = 20.0, 1.0 / 16
 
 
@@ -44,13 +46,25 @@ def _load() -> dict[tuple[str, float, str], dict]:
     return {(r["top"], float(r["en"]), r["laws"]): r for r in csv.DictReader(CSV.open())}
 
 
+def start_theta(top: str, en: float) -> float:
+    """The lowest θ at which the committed existence map of ``top`` has a steady state at ``en``
+    (where the branch is known to exist; the printed top's starts only at 29–32°), else THETA_START."""
+    path = layout.EXISTENCE_DIR / f"existence_bvp_{top}.csv"
+    if not path.exists():
+        return THETA_START
+    ok = [float(r["theta"]) for r in csv.DictReader(path.open())
+          if r["status"] == "ok" and abs(float(r["en"]) - en) < 1e-9]
+    return min(ok) if ok else THETA_START
+
+
 def one(top: str, en: float, laws: str, factors: dict[str, float]) -> dict:
     ks = {k: float(factors[k]) for k in KS} if laws == "calibrated" else {k: 1.0 for k in KS}
-    model = EKTModel(en=en, theta_deg=THETA_START, top=top, **ks)
+    th0 = start_theta(top, en)
+    model = EKTModel(en=en, theta_deg=th0, top=top, **ks)
     t0 = time.perf_counter()
-    res = continuation.theta_max(model, route="bvp", theta_start=THETA_START, resolution=RESOLUTION)
+    res = continuation.theta_max(model, route="bvp", theta_start=th0, resolution=RESOLUTION)
     br = res.get("bracket") or [None, None]
-    return {"top": top, "en": en, "laws": laws, "theta_max": res.get("theta_max"), "limit": res.get("limit"),
+    return {"top": top, "en": en, "laws": laws, "theta_start": th0, "theta_max": res.get("theta_max"), "limit": res.get("limit"),
             "bracket_lo": br[0], "bracket_hi": br[1], **ks, "solves": len(res.get("trace") or []),
             "wall_s": round(time.perf_counter() - t0, 1), "message": res.get("message")}
 

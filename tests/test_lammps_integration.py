@@ -115,6 +115,27 @@ def test_smoke_chute_flows_and_snapshots_coarse_grain(smoke_run):
 
 
 @lammps
+def test_the_energy_budget_closes_on_the_real_lammps_smoke_run(smoke_run):
+    """The fluctuation-energy budget (eq. 20) closes on real LAMMPS snapshots: the balance is an
+    identity of every snapshot, so the time mean's residual is the error of the storage estimate;
+    3 standard errors of the per-snapshot defect (`harness.energy_budget`). Independently of the
+    error bars, the residual is a small part of the production: under 20 % (measured 10.5 %: the
+    storage term of this still-accelerating flow is estimated from 6 snapshots over 3 (d/g)^1/2;
+    a missing dashpot term or a factor in Gamma shows as tens of %)."""
+    from harness.cg.averaging import coarse_grain_series
+    from harness.energy_budget import energy_budget
+
+    tmp_path, r = smoke_run
+    snaps = sorted((tmp_path / "lammps" / "en0.5-th26" / "smoke" / "snapshots").glob("snap_*.npz"))
+    prof = coarse_grain_series(snaps, w=1.0, points=400)
+    b = energy_budget(prof)
+    assert b["error_model"] == "defect" and b["production"] > 0 and b["dissipation"] > 0
+    assert b["integral_closes"] and b["base_closes"], {k: b[k] for k in ("integral_residual", "integral_residual_se",
+                                                                        "base_residual", "base_residual_se")}
+    assert abs(b["integral_residual"]) < 0.2 * b["production"], b
+
+
+@lammps
 def test_every_flowing_segment_end_is_checked_for_layering(smoke_run, tmp_path):
     """The lifecycle records the layering of each end state LAMMPS wrote, and the record is what
     the post-hoc path (the last checkpoint, read by lmp again) gives: the heights come from the

@@ -1,4 +1,7 @@
-"""Docstring examples are documentation and tests (FiPy style): run them for the library modules."""
+"""Docstring examples are documentation and tests (FiPy style): run them for the library modules.
+
+Only modules whose docstrings hold at least one example are collected, so a module without one
+does not count as a passing doctest test."""
 
 import doctest
 import importlib
@@ -17,11 +20,29 @@ def _modules():
             yield info.name
 
 
-@pytest.mark.parametrize("name", sorted(_modules()))
+def _with_examples() -> list[str]:
+    out = []
+    for name in sorted(_modules()):
+        try:
+            mod = importlib.import_module(name)
+        except ImportError:  # an optional dependency (e.g. dask) of one module: not collected here
+            continue
+        if any(t.examples for t in doctest.DocTestFinder().find(mod)):
+            out.append(name)
+    return out
+
+
+WITH_EXAMPLES = _with_examples()
+
+
+def test_the_documented_modules_are_found():
+    # the example-bearing modules of the three packages (33 of 107 when this filter was introduced); a
+    # collection that finds none would make the parametrized test below vacuous
+    assert len(WITH_EXAMPLES) >= 33, WITH_EXAMPLES
+
+
+@pytest.mark.parametrize("name", WITH_EXAMPLES)
 def test_docstring_examples(name):
-    try:
-        mod = importlib.import_module(name)
-    except ImportError as exc:  # an optional dependency (e.g. dask) of one module
-        pytest.skip(f"{name} not importable here: {exc}")
-    failed, _ = doctest.testmod(mod, optionflags=doctest.ELLIPSIS | doctest.NORMALIZE_WHITESPACE)
-    assert failed == 0
+    mod = importlib.import_module(name)
+    failed, attempted = doctest.testmod(mod, optionflags=doctest.ELLIPSIS | doctest.NORMALIZE_WHITESPACE)
+    assert attempted > 0 and failed == 0

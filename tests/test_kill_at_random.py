@@ -25,7 +25,8 @@ needs_lmp = pytest.mark.skipif(shutil.which("lmp") is None, reason="LAMMPS (lmp)
 
 @needs_lmp
 def test_a_run_killed_at_random_moments_resumes_with_its_series_and_window_intact(tmp_path):
-    doc = bench.campaign(tmp_path, n_kills=3, export_kills=1, seed=11)
+    # segments of 4 (d/g)^1/2: half the engine start-ups of the benchmark's 2, kills still land inside them
+    doc = bench.campaign(tmp_path, n_kills=3, export_kills=1, seed=11, segment_t=4.0)
     failed = {k: c["detail"] for k, c in doc["checks"].items() if not c["passed"]}
     assert not failed, failed
     assert sum(k["killed"] for k in doc["kills"]) >= 1  # at least one kill landed before the run ended

@@ -1,7 +1,7 @@
 """θ_max(e_n) of EKT with the printed laws and with the DEM-calibrated laws, side by side.
 
 For each top closure (printed, full_pressure) and e_n of the paper, `continuum.continuation.theta_max`
-(BVP, from the lowest θ where the committed existence map has a steady state, each solve started
+(BVP, from 2° above the lowest θ where the committed existence map has a steady state, each solve started
 from its converged neighbour, the bracket bisected to 1/16°) is run on
 the paper's model twice: with the printed constitutive laws, and with the DEM-calibrated factors
 (k_p, k_s, k_gamma, k_q of eqs. 21–24, the paper scenes' dense-core fit of this e_n, read from
@@ -47,14 +47,18 @@ def _load() -> dict[tuple[str, float, str], dict]:
 
 
 def start_theta(top: str, en: float) -> float:
-    """The lowest θ at which the committed existence map of ``top`` has a steady state at ``en``
-    (where the branch is known to exist; the printed top's starts only at 29–32°), else THETA_START."""
+    """2° above the lowest θ at which the committed existence map of ``top`` has a steady state at
+    ``en`` (where the branch is known to exist; the printed top's starts only at 29–32°), else
+    THETA_START."""
     path = layout.EXISTENCE_DIR / f"existence_bvp_{top}.csv"
     if not path.exists():
         return THETA_START
     ok = [float(r["theta"]) for r in csv.DictReader(path.open())
           if r["status"] == "ok" and abs(float(r["en"]) - en) < 1e-9]
-    return min(ok) if ok else THETA_START
+    # 2° inside the branch: the map's lowest steady case can sit on the numerical edge of the
+    # fresh starts (full_pressure, e_n 0.5: "ok" at 20° in the map, a fresh solve there diverges
+    # while 21° converges); theta_max steps down from a start without a solution by itself
+    return min(ok) + 2.0 if ok else THETA_START
 
 
 def one(top: str, en: float, laws: str, factors: dict[str, float]) -> dict:

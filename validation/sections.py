@@ -655,8 +655,8 @@ def calibrated_existence(out_dir: Path, path: Path = layout.RESULTS_DIR / "exist
         pairs.setdefault((r["top"], r["en"]), {})[r["laws"]] = r.get("theta_max")
     moved = "; ".join(f"{top}, e_n = {en:g}: {_deg(d.get('printed'))} → {_deg(d.get('calibrated'))}"
                       for (top, en), d in sorted(pairs.items()) if "calibrated" in d) or "none"
-    lead = ("<p>The largest inclination with a steady BVP solution (continuation in θ from the lowest angle "
-            "where the committed existence map has a steady state, each solve "
+    lead = ("<p>The largest inclination with a steady BVP solution (continuation in θ from 2° above the lowest "
+            "angle where the committed existence map has a steady state, each solve "
             "started from its neighbour, bisected to 1/16°), with the printed laws and with the laws of "
             "eqs. 21–24 scaled by the factors the DEM's dense cores give at that e_n (the calibrated model "
             "variant; factors <code>k_p</code>, <code>k_s</code>, <code>k_gamma</code>, <code>k_q</code> in the "

@@ -30,7 +30,9 @@ def _dump(d: dict) -> str:
 
 
 def test_the_bundle_has_states_to_check():
-    assert any("/lammps/" in str(p) and "/standard/" in str(p) for p in BUNDLE), BUNDLE
+    # the resume bundle's runs change from session to session; some LAMMPS state is always kept
+    # (a running run's, or an older run's record)
+    assert any("/lammps/" in str(p) for p in BUNDLE), BUNDLE
 
 
 @pytest.mark.parametrize("path", BUNDLE, ids=lambda p: str(p.relative_to(p.parents[3])))
@@ -51,7 +53,7 @@ def test_a_bundled_run_resumes_from_its_verified_checkpoint(tmp_path):
     """The persistence of a bundled run (written by the earlier code) under this code: its
     checkpoint passes the sha256 check, no fall-back, and the state saved again differs from the
     committed one in the resume count only."""
-    src = next(p.parent for p in BUNDLE if "/lammps/" in str(p) and "/standard/" in str(p))
+    src = next(p.parent for p in BUNDLE if "/lammps/" in str(p))
     run = tmp_path / "run"
     shutil.copytree(src, run)
     before = json.loads((run / "state.json").read_text())

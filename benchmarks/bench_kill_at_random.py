@@ -42,7 +42,6 @@ The small version (3 kills, 1 export kill) is tests/test_kill_at_random.py.
 from __future__ import annotations
 
 import argparse
-import hashlib
 import json
 import os
 import shutil
@@ -171,7 +170,9 @@ def check_run(run_dir: Path, ref_dir: Path, log_dt: float, snapshot_dt: float) -
 
 
 def _entry_hashes(entry: Path) -> dict[str, str]:
-    return {p.name: hashlib.sha256(p.read_bytes()).hexdigest()
+    from validation.cache import sha256_bytes
+
+    return {p.name: sha256_bytes(p.read_bytes())
             for p in sorted(entry.iterdir()) if p.name.startswith("profiles_") or p.name == "cg_attrs.json"}
 
 
@@ -289,9 +290,9 @@ def main(argv: list[str] | None = None) -> int:
     finally:
         if a.work is None:
             shutil.rmtree(work, ignore_errors=True)
-    tmp = a.out.with_name(a.out.name + ".tmp")
-    tmp.write_text(json.dumps(doc, indent=2, default=str) + "\n")
-    tmp.replace(a.out)
+    from continuum.fileio import atomic_write_text
+
+    atomic_write_text(a.out, json.dumps(doc, indent=2, default=str) + "\n")
     for name, c in doc["checks"].items():
         print(f"{'PASS' if c['passed'] else 'FAIL'} {name}: {c['detail']}")
     print(f"kills by phase {doc['kills_by_phase']}, with dumps pending {doc['kills_with_dumps_pending']}")

@@ -316,9 +316,9 @@ def main() -> None:
     if not_measured:
         doc["not_measured"] = not_measured
     doc["modules"] = [keep[m] for m in GROUPS if m in keep]
-    tmp_out = out.with_name(out.name + ".tmp")
-    tmp_out.write_text(json.dumps(doc, indent=2) + "\n")
-    tmp_out.replace(out)  # atomic: a run cut off leaves the previous file whole
+    from continuum.fileio import atomic_write_text
+
+    atomic_write_text(out, json.dumps(doc, indent=2) + "\n")  # a run cut off leaves the previous file whole
 
 
 if __name__ == "__main__":

@@ -44,6 +44,7 @@ ROOT = Path(__file__).resolve().parent.parent
 if str(ROOT) not in sys.path:
     sys.path.insert(0, str(ROOT))
 
+from continuum.fileio import atomic_write_text  # noqa: E402
 from harness import scenarios  # noqa: E402
 from harness.dem import fidelity  # noqa: E402
 from harness.dem.contact import ContactParameters  # noqa: E402
@@ -187,9 +188,7 @@ def main(argv: list[str] | None = None) -> int:
     else:
         runs = {}
     runs[a.engine] = doc
-    tmp_out = out.with_name(out.name + ".tmp")
-    tmp_out.write_text(json.dumps({"runs": [runs[e] for e in sorted(runs)]}, indent=1) + "\n")
-    tmp_out.replace(out)
+    atomic_write_text(out, json.dumps({"runs": [runs[e] for e in sorted(runs)]}, indent=1) + "\n")
     print(f"median harness overhead {100 * doc['median_overhead']:+.1f} %, snapshots "
           f"{100 * doc['median_snapshot_overhead']:+.1f} %; wrote {out}")
     return 0

@@ -42,7 +42,7 @@ import pandas as pd
 from continuum.fileio import atomic_write_text
 
 from . import compare
-from .cache import module_code_hash, read_manifest, stage_key, write_manifest
+from .cache import module_code_hash, read_manifest, sha256_bytes, stage_key, write_manifest
 
 RESULTS_DIR = layout.RESULTS_DIR
 #: The coarse-grained widths of an entry: name → (w in d, eq. 17 correction, file name).
@@ -641,8 +641,6 @@ class CorruptEntry(ValueError):
 def manifest_problems(d: str | Path) -> list[str]:
     """What is wrong with the manifest of entry ``d``: each listed file missing or with another
     sha256 than recorded, or the manifest unreadable; [] for an intact entry."""
-    import hashlib
-
     d = Path(d)
     try:
         man = json.loads((d / "manifest.json").read_text())
@@ -652,7 +650,7 @@ def manifest_problems(d: str | Path) -> list[str]:
     out = []
     for name, digest in sorted(files.items()):
         try:
-            got = hashlib.sha256((d / name).read_bytes()).hexdigest()
+            got = sha256_bytes((d / name).read_bytes())
         except OSError:
             out.append(f"{d / name}: missing (listed in manifest.json)")
             continue

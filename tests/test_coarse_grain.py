@@ -483,9 +483,14 @@ def test_series_csv_cli_and_missing_contacts(tmp_path):
     df = coarse_grain_series(paths[:2], w=1.0, points=30, z_range=(0, 12))
     assert list(df.columns) == ["z", *FIELDS, "dEf_dt", *[f"{f}_se" for f in FIELDS], "dEf_dt_se"]
     assert df.attrs["n_snapshots"] == 2 and df.attrs["contacts"]
-    # the mean of the series is the mean of the per-snapshot profiles
+    # a density's time mean is the mean of the per-snapshot profiles; a ratio field's is the
+    # ratio of time means, i.e. the density-weighted mean of the per-snapshot values
     acc = [coarse_grain_series([p], w=1.0, points=30, z_range=(0, 12)) for p in paths[:2]]
-    assert np.allclose(df["T"], 0.5 * (acc[0]["T"] + acc[1]["T"]), rtol=1e-12)
+    assert np.allclose(df["Ef"], 0.5 * (acc[0]["Ef"] + acc[1]["Ef"]), rtol=1e-12)
+    rho = acc[0]["rho"] + acc[1]["rho"]
+    for f in ("T", "vx", "Tzz"):
+        assert np.allclose(df[f], (acc[0]["rho"] * acc[0][f] + acc[1]["rho"] * acc[1][f]) / rho, rtol=1e-10)
+    assert not np.allclose(df["T"], 0.5 * (acc[0]["T"] + acc[1]["T"]), rtol=1e-3)  # the two means differ here
     assert "T_se" not in acc[0].columns
     # a snapshot without contact keys: contact fields NaN and flagged, kinetic fields still there
     out = tmp_path / "prof.csv"

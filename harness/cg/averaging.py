@@ -26,7 +26,8 @@ import numpy as np
 
 from ..time_mean import mean_standard_error
 from ..snapshot import Snapshot, load_snapshot
-from .fields import BOUNDARY_SCALARS, CONTACT_FIELDS, FIELDS, CGSpec, boundary_work, coarse_grain_snapshot, default_z, uses_lattice
+from .fields import (BOUNDARY_SCALARS, CONTACT_FIELDS, FIELDS, RATIO_FIELDS, CGSpec, boundary_work,
+                     coarse_grain_snapshot, default_z, ratio_fields, uses_lattice)
 from .kernels import Lattice
 
 #: scalars per snapshot (:func:`harness.cg.fields.boundary_work`), averaged like the fields
@@ -88,20 +89,40 @@ class BlockSeries:
             return self.std() / math.sqrt(self.n)
         return np.asarray(mean_standard_error(np.stack(self.blocks)))
 
+    def stderr_of(self, f, eps: float = 1e-6) -> np.ndarray:
+        """Standard error of f(mean) for a smooth f (delta method): the estimator applied to the
+        series f'(mean)·(x_t - mean), whose blocks are the linearization at the mean of the
+        block means, f'(m)·(b - m) ≈ (f(m + eps (b - m)) - f(m)) / eps. The finite difference's
+        relative error is ~ eps x (fluctuation / mean) plus roundoff 1e-16 / eps, both far below a
+        standard error's own ~ 1/sqrt(blocks) uncertainty."""
+        m = self.mean()
+        f0 = np.asarray(f(m), float)
+        if self.n < 2:
+            return np.full_like(f0, np.nan)
+        g = np.stack([(np.asarray(f(m + eps * (b - m)), float) - f0) / eps for b in self.blocks])
+        if self.naive:  # fewer than MIN_SAMPLES snapshots: every block is one snapshot
+            return np.std(g, axis=0, ddof=1) / math.sqrt(g.shape[0])
+        return np.asarray(mean_standard_error(g))
+
 
 class CGAccumulator:
     """Streaming time average of CG profiles: ``add(snapshot)`` one at a time, then ``frame()``.
 
     The z grid is fixed by the first snapshot (or ``z``/``spec.z_range``); every later snapshot
-    must have the same box and periodicity. The mean of each field is the mean of the per-snapshot
-    fields and ``<field>_se`` its standard error (module docstring). A ratio field that is NaN in
-    one snapshot (no mass within ~6.8 w of that point) is NaN in the mean. The accumulator holds
-    the lattice table of its grid (built once, at the first snapshot)."""
+    must have the same box and periodicity. The mean of each density field is the mean of the
+    per-snapshot fields and ``<field>_se`` its standard error (module docstring). A ratio field
+    (:data:`~harness.cg.fields.RATIO_FIELDS`: V, T, gamma_dot) is the ratio of time means of its
+    densities (:func:`~harness.cg.fields.ratio_fields` of the mean :data:`~harness.cg.fields.MOMENTS`:
+    V = <rho V>/<rho>, the density-weighted mean), with the delta-method standard error
+    (:meth:`BlockSeries.stderr_of`): defined wherever the mean density is non-zero, also where some
+    snapshots have no mass within ~6.8 w. The accumulator holds the lattice table of its grid
+    (built once, at the first snapshot)."""
 
     def __init__(self, spec: CGSpec, z: np.ndarray | None = None, max_blocks: int = 128):
         self.spec = spec
         self.z = None if z is None else np.asarray(z, float)
         self._stats = BlockSeries(max_blocks)
+        self._moments = BlockSeries(max_blocks)
         self._scalars = BlockSeries(max_blocks)
         self._lattice: Lattice | None = None
         self._box = None
@@ -124,9 +145,10 @@ class CGAccumulator:
         elif not (np.allclose(self._box[0], snap.box) and np.array_equal(self._box[1], snap.periodic)):
             raise ValueError(f"{snap.source}: box/periodic differ from the first snapshot "
                              f"({self._box[0].tolist()}, {self._box[1].tolist()})")
-        fields = coarse_grain_snapshot(snap, self.spec, self.z, self._lattice)
+        fields, mom = coarse_grain_snapshot(snap, self.spec, self.z, self._lattice, with_moments=True)
         self.contacts &= snap.has_contacts
         self._stats.add(np.stack([fields[f] for f in FIELDS]))
+        self._moments.add(mom)
         bw = boundary_work(snap)
         self._scalars.add(np.array([bw[k] for k in SCALARS]))
         if self.t_first is None:
@@ -157,9 +179,13 @@ class CGAccumulator:
         span = (self.t_last - self.t_first) if self.n > 1 else 0.0
         nan = np.full_like(self.z, np.nan)
         cols["dEf_dt"] = (self._ef_last - self._ef_first) / span if span > 0 else nan
+        ratio = ratio_fields(self._moments.mean())
+        cols.update(ratio)
         if self.n > 1:
             se = self._stats.stderr()
             cols.update({f"{f}_se": se[k] for k, f in enumerate(FIELDS)})
+            rse = self._moments.stderr_of(lambda m: np.stack([ratio_fields(m)[f] for f in RATIO_FIELDS]))
+            cols.update({f"{f}_se": rse[k] for k, f in enumerate(RATIO_FIELDS)})
             std_ef = self._stats.std()[FIELDS.index("Ef")]
             cols["dEf_dt_se"] = math.sqrt(2.0) * std_ef / span if span > 0 else nan
         if not self.contacts:
@@ -192,6 +218,8 @@ class CGAccumulator:
             "t_first": self.t_first,
             "t_last": self.t_last,
             "stderr": stderr,
+            "ratio_fields": "ratio of time means of the densities (V = <rho V>/<rho>, T = <tr sigma^k>/(3<rho>), "
+                            "gamma_dot = d<V_x>/dz), delta-method standard errors",
             "kernel": "Gaussian (eq. 7) of std w, no truncation above double precision; "
                       "periodic axes integrated exactly",
         }

@@ -11,14 +11,18 @@ from __future__ import annotations
 import numpy as np
 
 from .averaging import SCALARS
+from .fields import RATIO_FIELDS
 
 
 def combine_frames(frames: list):
     """One time average from :meth:`CGAccumulator.frame` results of consecutive, independent parts
     of one window on the same z grid (partial averages kept across work sessions,
-    :mod:`harness.dem.chunks`). Each field's mean is the snapshot-weighted mean of the parts (NaN
-    in a part stays NaN, as in one accumulator); ``<field>_se`` = sqrt(sum (n_i se_i)^2) / N, the
-    standard error of a mean of independent partial means; ``dEf_dt`` and its error are weighted
+    :mod:`harness.dem.chunks`). Each density field's mean is the snapshot-weighted mean of the
+    parts; a ratio field's (:data:`~harness.cg.fields.RATIO_FIELDS`, a ratio of time means in each
+    part) is weighted by n_i rho_i(z), which makes V and T exactly the ratio of the combined time
+    means, and gamma_dot so up to sum n_i ∂_z rho_i (V_i - V) / sum n_i rho_i, a product of two
+    part-to-part differences (NaN in a part stays NaN); ``<field>_se`` = sqrt(sum (w_i se_i)^2) /
+    sum w_i with these weights w_i, the standard error of a weighted mean of independent partial means; ``dEf_dt`` and its error are weighted
     by each part's time span. The base scalars combine like the fields; ``attrs`` say how many
     parts were combined."""
     import pandas as pd
@@ -37,14 +41,19 @@ def combine_frames(frames: list):
 
     def mean_se(vals, ses, wts):
         vals, ses = np.asarray(vals, float), np.asarray(ses, float)
-        wts = np.asarray(wts, float).reshape((-1,) + (1,) * (vals.ndim - 1))
-        return (wts * vals).sum(0) / wts.sum(), np.sqrt(((wts * ses) ** 2).sum(0)) / wts.sum()
+        wts = np.asarray(wts, float)
+        if wts.ndim == 1:
+            wts = wts.reshape((-1,) + (1,) * (vals.ndim - 1))
+        tot = wts.sum(0)
+        return (wts * vals).sum(0) / tot, np.sqrt(((wts * ses) ** 2).sum(0)) / tot
 
     cols = {"z": z}
+    has_rho = all("rho" in f for f in frames)
+    rho_w = np.stack([ni * f["rho"].to_numpy() for ni, f in zip(n, frames)]) if has_rho else None
     for name in frames[0].columns:
         if name == "z" or name.endswith("_se"):
             continue
-        w = span if name == "dEf_dt" else n
+        w = span if name == "dEf_dt" else rho_w if (name in RATIO_FIELDS and has_rho) else n
         ses = [f[f"{name}_se"].to_numpy() if f"{name}_se" in f else np.full(len(z), np.nan) for f in frames]
         cols[name], cols[f"{name}_se"] = mean_se([f[name].to_numpy() for f in frames], ses, w)
     order = [c for c in frames[0].columns] + [c for c in cols if c not in frames[0].columns]
@@ -55,7 +64,8 @@ def combine_frames(frames: list):
                  t_last=max(f.attrs["t_last"] for f in frames),
                  contacts=all(f.attrs.get("contacts", True) for f in frames),
                  contact_fields_nan=sorted({c for f in frames for c in f.attrs.get("contact_fields_nan", [])}),
-                 stderr=f"combined from {len(frames)} partial averages (independent means: sqrt(sum (n_i se_i)^2) / N)"
+                 stderr=f"combined from {len(frames)} partial averages (independent means: sqrt(sum (w_i se_i)^2) / "
+                        f"sum w_i, w_i = n_i, n_i rho_i for the ratio fields)"
                         f"; parts: " + " | ".join(str(f.attrs.get("stderr")) for f in frames),
                  parts=[{"n_snapshots": int(f.attrs["n_snapshots"]), "t_first": f.attrs["t_first"],
                          "t_last": f.attrs["t_last"]} for f in frames])

@@ -85,8 +85,12 @@ Q_z and Gamma are formed on the (y, z) grid and then averaged over y in [b, L_y 
 the walls; Simpson's rule on nodes spaced <= w/2); V, T, p and gamma_dot are formed from the
 averaged densities (V = <M>/<rho>, T = tr<sigma^k>/(3<rho>)).
 
-Ratio fields (V, T, gamma_dot) are NaN where rho < 1e-10 max(rho) (no particle within ~6.8 w: the
-ratio is not resolved in double precision there).
+Ratio fields (:data:`RATIO_FIELDS`: V, T and its components, gamma_dot) are formed from the
+densities of :data:`MOMENTS` by :func:`ratio_fields`, the one home of those divisions. They are NaN
+where rho < 1e-10 max(rho) (no particle within ~6.8 w: the ratio is not resolved in double precision
+there). A time average (:mod:`harness.cg.averaging`) applies the same function to the time means of
+the moments (V = <rho V>/<rho>, T = <tr sigma^k>/(3<rho>): the density-weighted, Favre, mean), so a
+point that is empty in some snapshots has a ratio wherever its mean density is non-zero.
 """
 
 from __future__ import annotations
@@ -108,10 +112,14 @@ CONTACT_FIELDS = ("p", "sxx", "syy", "szz", "sxz", "Qz", "s", "Qz_c", "Gamma", "
 AXES = ("z", "yz")
 #: ratio fields (V, T, gamma_dot) are NaN where rho <= EMPTY * max(rho) over the grid
 EMPTY = 1e-10
+#: the fields that are ratios of densities (:func:`ratio_fields`)
+RATIO_FIELDS = ("vx", "vy", "vz", "T", "gamma_dot", "Txx", "Tyy", "Tzz")
+#: the densities the ratio fields are formed from (lab-frame momentum P = rho V and its z derivative)
+MOMENTS = ("rho", "Px", "Py", "Pz", "drho_z", "dPx_z", "sk_xx", "sk_yy", "sk_zz")
 #: the default grid reaches this many w beyond the outermost flowing centre (Phi(-6) = 1e-9)
 GRID_REACH = 6.0
 
-__all__ = ["FIELDS", "CONTACT_FIELDS", "AXES", "EMPTY", "CGSpec", "default_z", "coarse_grain_snapshot",
+__all__ = ["FIELDS", "CONTACT_FIELDS", "AXES", "EMPTY", "RATIO_FIELDS", "MOMENTS", "ratio_fields", "CGSpec", "default_z", "coarse_grain_snapshot",
            "boundary_work", "BOUNDARY_SCALARS"]
 
 
@@ -324,28 +332,48 @@ def _local_fields(snap: Snapshot, kern, spec: CGSpec) -> dict[str, np.ndarray]:
     return out
 
 
+def moments(loc: dict[str, np.ndarray]) -> np.ndarray:
+    """The :data:`MOMENTS` of (spanwise-averaged) densities, stacked in that order: linear in the
+    particle sums, so their time mean is the moment of the time-mean densities."""
+    P = [loc[f"M{a}"] + loc["rho"] * loc[f"u0{a}"] for a in "xyz"]
+    dPx = loc["dMx_z"] + loc["drho_z"] * loc["u0x"]
+    return np.stack([loc["rho"], *P, loc["drho_z"], dPx, loc["sk_xx"], loc["sk_yy"], loc["sk_zz"]])
+
+
+def ratio_fields(m: np.ndarray) -> dict[str, np.ndarray]:
+    """The :data:`RATIO_FIELDS` from stacked :data:`MOMENTS` (one snapshot's, or time means):
+    V = P / rho (eq. 11), T = tr sigma^k / (3 rho) (eq. 16), T_aa = sigma^k_aa / rho and
+    gamma_dot = ∂_z V_x = (∂_z P_x - V_x ∂_z rho) / rho; NaN where rho <= EMPTY max(rho)."""
+    m = np.asarray(m, float)
+    rho_, Px, Py, Pz, drho, dPx, kxx, kyy, kzz = m
+    rho = np.where(rho_ > EMPTY * np.max(rho_, axis=-1, keepdims=True), rho_, np.nan)  # NaN: undefined
+    with np.errstate(divide="ignore", invalid="ignore"):
+        vx = Px / rho
+        return {"vx": vx, "vy": Py / rho, "vz": Pz / rho, "T": (kxx + kyy + kzz) / (3.0 * rho),
+                "gamma_dot": (dPx - vx * drho) / rho, "Txx": kxx / rho, "Tyy": kyy / rho, "Tzz": kzz / rho}
+
+
 def _final_fields(loc: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
-    """Profile columns (:data:`FIELDS`) from (spanwise-averaged) densities."""
-    rho = np.where(loc["rho"] > EMPTY * np.max(loc["rho"]), loc["rho"], np.nan)  # NaN: ratios undefined
+    """Profile columns (:data:`FIELDS`) from (spanwise-averaged) densities, and their stacked
+    :data:`MOMENTS`."""
+    mom = moments(loc)
     with np.errstate(divide="ignore", invalid="ignore"):
         trk = loc["sk_xx"] + loc["sk_yy"] + loc["sk_zz"]
         trc = loc["sc_xx"] + loc["sc_yy"] + loc["sc_zz"]
         sxz = loc["sk_xz"] + loc["sc_xz"]
-        return {
+        out = {
             "nu": loc["nu"], "rho": loc["rho"],
-            "vx": loc["Mx"] / rho + loc["u0x"], "vy": loc["My"] / rho + loc["u0y"],
-            "vz": loc["Mz"] / rho + loc["u0z"],
-            "T": trk / (3.0 * rho), "p": (trk + trc) / 3.0,
+            "p": (trk + trc) / 3.0,
             "sxx": loc["sk_xx"] + loc["sc_xx"], "syy": loc["sk_yy"] + loc["sc_yy"],
             "szz": loc["sk_zz"] + loc["sc_zz"], "sxz": sxz,
             "Qz": loc["qk"] + loc["qc"],
-            "gamma_dot": (loc["dMx_z"] - loc["Mx"] / rho * loc["drho_z"]) / rho,
             "s": -sxz,
-            "Txx": loc["sk_xx"] / rho, "Tyy": loc["sk_yy"] / rho, "Tzz": loc["sk_zz"] / rho,
             "Ef": loc["Ef"], "Qz_k": loc["qk"], "Qz_c": loc["qc"],
             "Gamma": loc["Gamma"], "Gamma_base": loc["Gamma_base"], "fbx": loc["fbx"], "prod": loc["prod"],
             "Qz_eq9": loc["q9"], "fbz": loc["fbz"], "Pb": loc["Pb"],
         }
+    out.update(ratio_fields(mom))
+    return out, mom
 
 
 def _span_nodes(snap: Snapshot, spec: CGSpec):
@@ -374,11 +402,12 @@ def uses_lattice(z: np.ndarray, spec: CGSpec) -> bool:
 
 
 def coarse_grain_snapshot(snap: Snapshot, spec: CGSpec, z: np.ndarray | None = None,
-                          lattice: Lattice | None = None) -> dict[str, np.ndarray]:
+                          lattice: Lattice | None = None, with_moments: bool = False):
     """All profile fields (:data:`FIELDS`) of one snapshot on the z grid (default
     :func:`default_z`); in ``yz`` mode spanwise averaged over the band of :class:`CGSpec`.
     ``lattice``: a :class:`~harness.cg.kernels.Lattice` built for (z, w) to reuse across
-    snapshots (else one is built when the lattice path applies)."""
+    snapshots (else one is built when the lattice path applies). Returns the dict of fields, or
+    with ``with_moments`` the pair (fields, stacked :data:`MOMENTS`) a time average needs."""
     z = default_z(snap, spec) if z is None else np.asarray(z, float)
     if spec.axis == "z":
         if not (snap.periodic[0] and snap.periodic[1]):
@@ -392,8 +421,8 @@ def coarse_grain_snapshot(snap: Snapshot, spec: CGSpec, z: np.ndarray | None = N
         y, wts = _span_nodes(snap, spec)
         loc2 = _local_fields(snap, Kernel2D(snap, y, z, spec.w, banded=spec.method == "auto"), spec)
         loc = {k: (np.tensordot(wts, v, axes=(0, 0)) if np.ndim(v) == 2 else v) for k, v in loc2.items()}
-    out = _final_fields(loc)
+    out, mom = _final_fields(loc)
     src = out["prod"] - out["Gamma"]
     cum = np.concatenate([[0.0], np.cumsum(0.5 * (src[1:] + src[:-1]) * np.diff(z))])
     out["budget_defect"] = out["Qz"] - out["Qz"][0] - cum
-    return out
+    return (out, mom) if with_moments else out

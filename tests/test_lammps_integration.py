@@ -139,7 +139,8 @@ def test_the_energy_budget_closes_on_the_real_lammps_smoke_run(smoke_run):
 def test_every_flowing_segment_end_is_checked_for_layering(smoke_run, tmp_path):
     """The lifecycle records the layering of each end state LAMMPS wrote, and the record is what
     the post-hoc path (the last checkpoint, read by lmp again) gives: the heights come from the
-    engine's own restart file, not from the lifecycle's bookkeeping."""
+    engine's own end-state dump, written by the segment beside its restart file, not from the
+    lifecycle's bookkeeping."""
     from harness.dem import order
     from harness.dem.lammps import LammpsEngine
 
@@ -153,7 +154,7 @@ def test_every_flowing_segment_end_is_checked_for_layering(smoke_run, tmp_path):
     n_flowing = json.loads((run / "provenance.json").read_text())["effective_scenario"]["n_flowing"]
     assert z.size == n_flowing  # every flowing sphere, none of the glued base
     again = order.layering(z)
-    assert again.psi == pytest.approx(r.layering["psi"], rel=1e-12)  # the same restart file, read twice
+    assert again.psi == pytest.approx(r.layering["psi"], rel=1e-9)  # one state, dumped twice at %.10g
     assert again.n_core == r.layering["n_core"]
     assert r.status != "ordered"  # a smoke chute at 26 deg is a disordered flow
 

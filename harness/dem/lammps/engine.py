@@ -219,6 +219,8 @@ class LammpsEngine(ExternalEngine):
         paths = {"data": str(data_path), "energy_csv": str(seg / "energy.raw.csv"),
                  "restart_out": str(seg / "out.restart"), "end_json": str(seg / "end.json"),
                  "dump_dir": str(seg / "dumps")}
+        if control.get("end_z"):
+            paths["end_dump"] = str(seg / "end_z.dump")
         inp = seg / "in.segment"
         inp.write_text(inputs.segment_input(sc, lc, control, paths, t0=t0, step0=step0))
         cmd = self.command(inp, seg / "lammps.log")
@@ -271,8 +273,9 @@ class LammpsEngine(ExternalEngine):
                          {"t": end["t"], "step": end["iter"], "dt": lc.dt})
         if control.get("end_z"):  # the end state's heights, for the layering diagnostic
             try:
-                np.save(control["end_z"], restart_heights(self.require(), Path(paths["restart_out"]), seg))
-            except (ValueError, OSError, subprocess.SubprocessError):
+                _, _, cols, data = dump.read_dump(Path(paths["end_dump"]))
+                np.save(control["end_z"], data[:, cols.index("z")])
+            except (ValueError, OSError):
                 pass  # a diagnostic: without the file the lifecycle skips this segment's check
         steps = int(end["iter"]) - step0
         stop = "t_end" if end["t"] >= float(control["t_end"]) - 1e-6 * lc.dt else (

@@ -297,8 +297,10 @@ def segment_input(scenario, lc: LammpsContact, control: dict, paths: dict, t0: f
     ``control``: the lifecycle's control dict (``action`` build|import|continue, ``load``, ``t_end``,
     ``theta_deg``, ``log_dt``, ``stop_ke``, ``min_t``, ``snapshot_dir``, ``snapshot_dt``,
     ``progress_s``). ``paths``: ``data``, ``energy_csv``, ``restart_out``, ``end_json``,
-    ``dump_dir`` (LAMMPS writes there; `harness.dem.lammps.dump` converts). ``t0``, ``step0``:
-    time and step of the checkpoint (0, 0 when building).
+    ``dump_dir`` (LAMMPS writes there; `harness.dem.lammps.dump` converts) and, optionally,
+    ``end_dump`` (the end state's flowing ids and heights, written by the same process as the
+    restart, so the layering check needs no second engine start). ``t0``, ``step0``: time and
+    step of the checkpoint (0, 0 when building).
     """
     dt = lc.dt
     n_log = max(1, int(round(control["log_dt"] / dt)))
@@ -341,6 +343,8 @@ def segment_input(scenario, lc: LammpsContact, control: dict, paths: dict, t0: f
     lines.append(f'print """{{"t": $(v_t:%.15g), "iter": $(step), "ke": $(c_kef:%.15g), "h": $(v_h:%.15g), '
                  f'"u_mean": $(v_umean:%.15g), "n_escaped": $(v_nesc), "keper": $(v_keper:%.15g)}}""" '
                  f'file {paths["end_json"]} screen no')
+    if paths.get("end_dump"):
+        lines.append(f"write_dump flow custom {paths['end_dump']} id z modify sort id format float %.10g")
     lines.append(f"write_restart {paths['restart_out']}")
     return "\n".join(lines) + "\n"
 

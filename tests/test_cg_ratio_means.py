@@ -99,3 +99,17 @@ def test_combining_parts_gives_the_ratio_of_the_combined_time_means():
     assert np.allclose(comb["nu"], whole["nu"], rtol=1e-12)
     assert np.allclose(comb["gamma_dot"], whole["gamma_dot"], rtol=1e-2)
     assert isinstance(comb, pd.DataFrame) and comb.attrs["n_snapshots"] == 12
+
+
+def test_every_profile_column_is_documented_with_how_it_is_time_averaged():
+    """docs/profiles.md lists each CG field once, as a ratio exactly when the code forms it as one."""
+    import re
+    from pathlib import Path
+
+    from harness.cg.fields import FIELDS
+
+    text = (Path(__file__).resolve().parents[1] / "docs" / "profiles.md").read_text()
+    rows = dict(re.findall(r"^\| `(\w+)` \| (\w+) \|", text, flags=re.M))
+    assert set(FIELDS) <= set(rows), set(FIELDS) - set(rows)
+    for f in FIELDS:
+        assert (rows[f] == "ratio") == (f in RATIO_FIELDS), f

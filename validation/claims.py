@@ -480,11 +480,80 @@ def claim_existence_per_closure(results: Results, directory: Path | None = None)
                              "every paper case as claimed" if ok else "differs at " + ", ".join(bad)))
     return rows
 
+#: The committed theta_max table with the DEM-calibrated laws (`validation.calibrated_existence`).
+CALIBRATED_EXISTENCE = "existence_calibrated.csv"
+
+
+def _calibrated_status(row: dict[str, str], theta: float) -> str | None:
+    """What a continuation row says of angle ``theta``: "ok" on the continued branch
+    (theta_start <= theta <= theta_max), "no_steady_state" above its end or inside a scanned
+    range with no solution, None (not tested) below the start of the branch."""
+    hi = float(row["bracket_hi"]) if row.get("bracket_hi") else None
+    if row.get("limit") == "no_solution":
+        return "no_steady_state" if hi is not None and theta <= float(row["theta_start"]) and theta >= hi else None
+    t0, tm = float(row["theta_start"]), (float(row["theta_max"]) if row.get("theta_max") else None)
+    if tm is None or theta < t0 - 1e-9:
+        return None
+    return "ok" if theta <= tm + 1e-9 else "no_steady_state"
+
+
+def claim_existence_calibrated(results: Results, directory: Path | None = None) -> list[dict[str, str]]:
+    """Claim 1a with the DEM-calibrated constitutive laws (a named variant beside the printed laws'
+    rows, never a new default), per top closure, from the committed theta_max table.
+
+    A paper case is steady when it lies on the BVP continuation's branch (from theta_start up to
+    theta_max, each step a verified solve); above theta_max the continued branch has ended, which
+    does not exclude another branch (the row's why says so); below theta_start the table is silent.
+    """
+    if directory is None:
+        directory = EXISTENCE_DIR if results.get("scenarios") else Path("/nonexistent")
+    f = Path(directory) / CALIBRATED_EXISTENCE
+    claim = ("Full EKT has steady solutions for e_n = 0.5 at 24°, 26°, 28°, but for e_n = 0.7 only up to "
+             "slightly above 24° — with the DEM-calibrated laws")
+    if not f.exists():
+        return [_row("1a[calibrated]", claim, f"no committed {CALIBRATED_EXISTENCE}", "not tested",
+                     "table not computed (python -m validation.calibrated_existence)")]
+    with f.open() as fh:
+        table = list(csv.DictReader(fh))
+    want = {(0.5, 24.0): True, (0.5, 26.0): True, (0.5, 28.0): True,
+            (0.7, 24.0): True, (0.7, 26.0): False, (0.7, 28.0): False}
+    rows = []
+    for top in sorted({r["top"] for r in table}):
+        cid = f"1a[calibrated, {top}]"
+        by = {(float(r["en"]), r["laws"]): r for r in table if r["top"] == top}
+        got = {k: (_calibrated_status(by[(k[0], "calibrated")], k[1]) if (k[0], "calibrated") in by else None)
+               for k in want}
+        tmax = "; ".join(f"e_n={en:g}: θ_max {_fmt_tmax(by.get((en, 'calibrated')))} (printed laws "
+                         f"{_fmt_tmax(by.get((en, 'printed')))})" for en in sorted({k[0] for k in by}))
+        ev = "; ".join(f"e_n={k[0]}, θ={k[1]:g}°: {v or 'not tested'}" for k, v in got.items()) + "; " + tmax
+        rule = ("; steady = on the BVP continuation branch from theta_start to theta_max (1/16° bisection); "
+                "above theta_max that branch has ended, other branches are not excluded")
+        bad = [f"e_n={k[0]}, {k[1]:g}°" for k, w in want.items() if got[k] is not None and (got[k] == "ok") != w]
+        silent = [f"e_n={k[0]}, {k[1]:g}°" for k in want if got[k] is None]
+        if bad:  # a decided case against the claim decides the row, whatever the silent ones say
+            why = "differs at " + ", ".join(bad) + (f" (not tested: {', '.join(silent)})" if silent else "")
+            rows.append(_row(cid, claim, ev, "not reproduced", why + rule))
+        elif silent:
+            rows.append(_row(cid, claim, ev, "not tested", "below the continuation's start or missing from the "
+                             "table: " + ", ".join(silent) + rule))
+        else:
+            rows.append(_row(cid, claim, ev, "reproduced", "every paper case as claimed" + rule))
+    return rows
+
+
+def _fmt_tmax(row: dict[str, str] | None) -> str:
+    if row is None:
+        return "not computed"
+    if not row.get("theta_max"):
+        return f"none in [{row.get('bracket_hi')}, {row.get('theta_start')}]°"
+    return f"{float(row['theta_max']):.2f}° ({row.get('limit')})"
+
+
 CLAIMS: tuple[Callable[[Results], "dict[str, str] | list[dict[str, str]]"], ...] = (
     claim_existence_full, claim_existence_algebraic, claim_measured_base, claim_dem_layers,
     claim_scale_dependency, claim_wall_friction, claim_dem_range, claim_sidewall_oscillation,
     claim_ekt_beats_baselines,
-    claim_dem_boundaries_core, claim_existence_per_closure, claim_constitutive_laws,
+    claim_dem_boundaries_core, claim_existence_per_closure, claim_existence_calibrated, claim_constitutive_laws,
 )
 
 
@@ -590,7 +659,8 @@ def _beyond(fn: Callable, beyond: Results, paper_row: dict[str, str]) -> str:
 CLAIM_IDS = {claim_existence_full: "1a", claim_existence_algebraic: "1b", claim_measured_base: "2",
              claim_dem_layers: "3", claim_scale_dependency: "4", claim_wall_friction: "5", claim_dem_range: "6",
              claim_sidewall_oscillation: "6b", claim_ekt_beats_baselines: "B1", claim_dem_boundaries_core: "B2",
-             claim_existence_per_closure: "1a[per closure]", claim_constitutive_laws: "L"}
+             claim_existence_per_closure: "1a[per closure]", claim_existence_calibrated: "1a[calibrated]",
+             claim_constitutive_laws: "L"}
 
 
 def claims_table(results: Results) -> list[dict[str, str]]:

@@ -19,8 +19,8 @@ import math
 from dataclasses import asdict, dataclass, field, replace
 from typing import Any, Literal
 
-from . import boundary
 from . import constitutive as c
+from . import top_closures
 
 #: Mass hold-up per unit basal area of the paper's periodic scene (3500 spheres on 20×10 d).
 M_PERIODIC = 3500 * math.pi / 6.0 / 200.0
@@ -41,10 +41,10 @@ class EKTModel:
     - ``richman_P``: prefactor of Richman's slip condition (eq. 39): "printed" 1/(3√2 J_b) or
       "rederived" 3/(4√2 J_b).
     - ``L_floor``: if set, L ≥ L_floor (in d) everywhere (variant; the paper prints none).
-    - ``top``: the top closure, a key of `continuum.boundary.TOP_CLOSURES` ("printed" as in
+    - ``top``: the top closure, a key of `continuum.top_closures.TOP_CLOSURES` ("printed" as in
       eqs. 36–38, "full_pressure", the hypotheses "printed_cos" and "mfp_ballistic", or
       "measured" with ``top_measured``, a dict of DEM top values, see
-      `continuum.boundary.TOP_MEASURED_KEYS`).
+      `continuum.top_closures.TOP_MEASURED_KEYS`).
     - ``top_scale``: multiplies the closure's constant c of eq. 36 (1 = as printed); p_t, s_t and
       Q_t follow it.
     - ``top_shear_scale``: multiplies the top shear stress s_t of eq. 37 only (diagnostic variant;
@@ -120,10 +120,10 @@ class EKTModel:
             raise ValueError(f"top_shear_scale must satisfy 0 < top_shear_scale <= 1000; got {self.top_shear_scale!r}")
         if not (0.0 < self.top_nuT <= 10.0):
             raise ValueError(f"top_nuT must satisfy 0 < top_nuT <= 10; got {self.top_nuT!r}")
-        if self.top not in boundary.TOP_CLOSURES:
-            raise ValueError(f"top (closure) must be one of {sorted(boundary.TOP_CLOSURES)}; got {self.top!r}")
+        if self.top not in top_closures.TOP_CLOSURES:
+            raise ValueError(f"top (closure) must be one of {sorted(top_closures.TOP_CLOSURES)}; got {self.top!r}")
         if self.top == "measured":
-            boundary.check_top_measured(self.top_measured, self.theta)
+            top_closures.check_top_measured(self.top_measured, self.theta)
         elif self.top_measured is not None:
             raise ValueError(f"top_measured is only used with top='measured'; got top={self.top!r}")
         if self.base not in ("richman", "measured"):
@@ -177,7 +177,7 @@ class EKTModel:
         if self.L_floor is not None:
             out.append(f"L_floor={self.L_floor}")
         if self.top != "printed":
-            out.append(f"top={self.top}" + (" (hypothesis)" if boundary.TOP_CLOSURES[self.top].hypothesis else ""))
+            out.append(f"top={self.top}" + (" (hypothesis)" if top_closures.TOP_CLOSURES[self.top].hypothesis else ""))
         if self.top_scale != 1.0:
             out.append(f"top_scale={self.top_scale}")
         if self.top_shear_scale != 1.0:

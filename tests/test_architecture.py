@@ -14,9 +14,9 @@ this list, never one below it:
 i.e. continuum ← DEM ← coarse-graining ← validation ← CLI. Within the DEM layer, the run package
 ``harness.dem.run`` keeps an order of its own (``RUN_ORDER``) and is imported through its
 ``__init__`` only. Every import counts, including imports inside functions (they hide cycles
-from Python but not from the design); only imports under ``if TYPE_CHECKING:`` are left out
-(annotations, never executed). The check is made on the syntax trees of the files (``ast``), so
-it needs no optional dependency.
+from Python but not from the design), and so do imports under ``if TYPE_CHECKING:`` (an
+annotation names a dependency too: a cycle through one is a cycle of the design). The check is
+made on the syntax trees of the files (``ast``), so it needs no optional dependency.
 """
 
 from __future__ import annotations
@@ -80,13 +80,7 @@ def imports_of(mod: str) -> set[str]:
     tree = ast.parse(f.read_text(), filename=str(f))
     is_pkg = f.name == "__init__.py"
     deps: set[str] = set()
-    typing_only = set()
     for node in ast.walk(tree):
-        if isinstance(node, ast.If) and "TYPE_CHECKING" in ast.unparse(node.test):
-            typing_only |= {id(n) for stmt in node.body for n in ast.walk(stmt)}
-    for node in ast.walk(tree):
-        if id(node) in typing_only:
-            continue
         if isinstance(node, ast.Import):
             for a in node.names:
                 k = _known(a.name)
@@ -153,9 +147,9 @@ def test_the_checker_sees_what_it_should():
     assert "continuum.model" in GRAPH["continuum.routes"]
     assert _cycles({"a": {"b"}, "b": {"c"}, "c": {"a"}, "d": {"a"}}) == [["a", "b", "c"]]
     assert _cycles({"a": {"b"}, "b": set()}) == []
-    # An import that runs only for type checkers is not a dependency.
-    assert "continuum.model" not in GRAPH["continuum.boundary"] or "TYPE_CHECKING" not in \
-        MODULES["continuum.boundary"].read_text()
+    # An import that runs only for type checkers is a dependency too (no exemption).
+    assert "TYPE_CHECKING" in MODULES["continuum.boundary"].read_text()
+    assert "continuum.model" in GRAPH["continuum.boundary"]
 
 
 @pytest.mark.parametrize("mod", sorted(MODULES))
@@ -219,3 +213,54 @@ def test_the_coarse_graining_key_leaves_out_the_dem_runner():
     closure = module_closure((CG_MODULE,))
     assert "harness.cg.averaging" in closure and "harness.time_mean" in closure
     assert not [m for m in closure if m == "harness.dem" or m.startswith("harness.dem.")]
+
+
+#: The one home of the data set's, the report's and the benchmarks' paths.
+LAYOUT_MODULE = "harness.layout"
+#: Top-level folders of the upper layers' files (data set, reports, benchmarks, scenario files).
+UPPER_FOLDERS = ("validation", "benchmarks")
+
+
+def path_couplings(mod: str) -> list[str]:
+    """String constants (docstrings aside) of ``mod`` that spell a folder of an upper layer as a
+    path: "validation", "benchmarks", "validation/…", "report_*": a coupling through files that the
+    import graph cannot see."""
+    tree = ast.parse(MODULES[mod].read_text())
+    docs = set()
+    for node in ast.walk(tree):
+        if isinstance(node, (ast.Module, ast.FunctionDef, ast.AsyncFunctionDef, ast.ClassDef)) and node.body:
+            first = node.body[0]
+            if isinstance(first, ast.Expr) and isinstance(first.value, ast.Constant):
+                docs.add(id(first.value))
+    bad = []
+    for node in ast.walk(tree):
+        if isinstance(node, ast.Constant) and isinstance(node.value, str) and id(node) not in docs:
+            v = node.value
+            if v in UPPER_FOLDERS or any(v.startswith(f + "/") for f in UPPER_FOLDERS) or v.startswith("report_*"):
+                bad.append(f"{mod}:{node.lineno}: {v!r}")
+    return bad
+
+
+def test_the_path_checker_sees_what_it_should(tmp_path):
+    src = 'X = Path(__file__).parents[2] / "validation" / "results"\nY = "benchmarks/results"\n"""not a doc"""\n'
+    f = tmp_path / "probe.py"
+    f.write_text('"""Doc naming validation/results is fine."""\n' + src)
+    MODULES["probe_module"] = f
+    try:
+        assert len(path_couplings("probe_module")) == 2
+    finally:
+        del MODULES["probe_module"]
+
+
+def test_no_path_coupling_climbs_the_layers():
+    """Below the validation layer only `harness.layout` spells a path of the data set, the reports,
+    the benchmarks or the scenario files; every other module takes its paths from there (or as
+    arguments), so the lowest layer never reads the upper layers' files."""
+    lowest_upper = next(i for i, (name, _) in enumerate(LAYERS) if name == "validation")
+    bad = []
+    for mod in sorted(MODULES):
+        lm = layer_of(mod)
+        if mod == LAYOUT_MODULE or lm is None or lm >= lowest_upper:
+            continue
+        bad += path_couplings(mod)
+    assert not bad, "paths of upper layers spelled below them:\n" + "\n".join(bad)

@@ -1,6 +1,6 @@
 """Baseline routes μ(I) and NGF: cost, accuracy against the DEM, steady θ range (a benchmark, not a test).
 
-For every committed no-sidewall DEM profile (`continuum.rheology_fit.discover`): each baseline
+For every committed no-sidewall DEM profile (`validation.baseline_fit.discover`): each baseline
 route and parameter set ("fit", "jop2006"; NGF also "fit_wall") with the DEM's base slip u(z_b),
 and the algebraic EKT route for reference (Richman's base slip, and the DEM's u_b as the
 baselines get); region errors (base / core / top rms of ν and u, `validation.compare`).
@@ -20,13 +20,16 @@ from pathlib import Path
 
 import numpy as np
 
-from continuum import algebraic, mu_i, ngf, rheology_fit as rf
+from continuum import algebraic, mu_i, ngf
+from validation import baseline_fit as rf
 from continuum.model import EKTModel
 from continuum.fileio import atomic_write_text
 from validation.compare import region_errors
 
 OUT = Path(__file__).resolve().parent / "results" / "baselines.json"
 SOLVERS = {"mu_i": mu_i.solve, "ngf": ngf.solve}
+#: the committed parameter sets the named sets ("fit", "jop2006") are looked up in
+SETS = rf.load_sets()
 
 
 def _timed(fn, repeats=5):
@@ -51,7 +54,7 @@ def accuracy() -> list[dict]:
             if route == "algebraic":
                 r, wall = _timed(lambda: algebraic.solve(model if ps == "ekt" else measured))
             else:
-                r, wall = _timed(lambda: SOLVERS[route](model, params=ps, base_slip=pt["u_b"]))
+                r, wall = _timed(lambda: SOLVERS[route](model, params=ps, param_sets=SETS, base_slip=pt["u_b"]))
             row = {"scenario": scen, "level": d["level"], "route": route, "params": ps, "status": r.status,
                    "wall_s": wall}
             if r.ok:
@@ -67,7 +70,7 @@ def cost() -> list[dict]:
     rows = []
     for n in (51, 101, 201, 401, 801, 1601):
         for route in SOLVERS:
-            r, wall = _timed(lambda: SOLVERS[route](m, params="jop2006", n=n))
+            r, wall = _timed(lambda: SOLVERS[route](m, params="jop2006", param_sets=SETS, n=n))
             rows.append({"route": route, "n": n, "wall_s": wall, "u_top": float(r.profile["u"][-1]),
                          "status": r.status})
     ref = {route: [r for r in rows if r["route"] == route][-1]["u_top"] for route in SOLVERS}
@@ -81,14 +84,15 @@ def theta_range() -> list[dict]:
     thetas = np.arange(10.0, 40.0 + 1e-9, 0.25)
     for route, ps in [(r, ps) for r in SOLVERS for ps in ("fit", "jop2006")] + [("ngf", "fit_wall")]:
         if True:
-            if route == "ngf" and ps == "fit" and ngf.resolve_set("fit")[1] == 0.0:
+            if route == "ngf" and ps == "fit" and ngf.resolve_set("fit", sets=SETS)[1] == 0.0:
                 note = "A = 0: identical to mu_i"
             else:
                 note = ""
-            ok = [float(t) for t in thetas if SOLVERS[route](EKTModel(en=0.7, theta_deg=float(t)), params=ps).ok]
+            ok = [float(t) for t in thetas
+                  if SOLVERS[route](EKTModel(en=0.7, theta_deg=float(t)), params=ps, param_sets=SETS).ok]
             rows.append({"route": route, "params": ps, "theta_min_ok": min(ok) if ok else None,
                          "theta_max_ok": max(ok) if ok else None, "n_ok": len(ok), "note": note,
-                         "law_range_deg": mu_i.steady_theta_range(mu_i.resolve_params(ps))})
+                         "law_range_deg": mu_i.steady_theta_range(mu_i.resolve_params(ps, SETS))})
     return rows
 
 

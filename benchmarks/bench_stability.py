@@ -62,10 +62,13 @@ if str(ROOT) not in sys.path:
 from continuum import routes  # noqa: E402
 from continuum.model import M_PERIODIC, M_SIDEWALLS, EKTModel  # noqa: E402
 from continuum.result import PROFILE_COLUMNS, STATUSES, SolveResult  # noqa: E402
+from validation.baseline_fit import load_sets  # noqa: E402
 
 RESULTS = ROOT / "benchmarks" / "results"
 #: Order fixes each route's random stream (a new route never changes the others' cases).
 ROUTE_ORDER = ("algebraic", "bvp", "fipy", "mu_i", "ngf")
+#: the committed parameter sets of the baseline routes (what `harness validate` passes them)
+PARAM_SETS = load_sets()
 
 
 # ---------------------------------------------------------------------- sampling
@@ -258,7 +261,10 @@ def run_case(case: dict[str, Any]) -> dict[str, Any]:
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
         try:
-            res = routes.solve(case["route"], model, **case["options"])
+            opts = dict(case["options"])
+            if case["route"] in routes.PARAM_ROUTES:  # named sets are looked up in the committed file
+                opts["param_sets"] = PARAM_SETS
+            res = routes.solve(case["route"], model, **opts)
         except Exception as exc:
             row = _traceback_row("routes.solve", exc)
             row["wall"] = time.perf_counter() - t0

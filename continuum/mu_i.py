@@ -25,27 +25,28 @@ Limits of the law are verdicts, not crashes (status "no_steady_state", ``extra["
 tan θ ≤ μ_s: the layer is static (``arrest``); tan θ ≥ μ_2: no I balances gravity
 (``accelerating``); φ(I) ≤ 0 at the largest I (``dilute``: outside the law's range).
 
-Parameter sets (``params``): "fit" (fitted to this project's DEM by `continuum.rheology_fit`),
-"jop2006" (literature, labelled), both in `PARAMS_FILE`, or a dict of the five parameters.
+Parameter sets (``params``): a dict of the five parameters, or the name of a stored set ("fit",
+fitted to this project's DEM by `validation.baseline_fit`; "jop2006", literature, labelled) looked
+up in ``param_sets``, the content of the committed parameter file, which the caller reads and
+passes in (this layer never reads the data set).
 
 Profiles: z, ν, s, u, p as above; Q and T have no meaning in μ(I) and are filled with zeros
 (``extra["no_meaning"]`` lists them), never NaN.
 
 >>> from continuum.model import EKTModel
->>> r = solve(EKTModel(en=0.7, theta_deg=26.0), params="jop2006")
+>>> jop = {**JOP2006, "phi_max": 0.5925, "phi_min": 0.4270}
+>>> r = solve(EKTModel(en=0.7, theta_deg=26.0), params=jop)
 >>> r.status, round(r.extra["I_b"], 4)
 ('ok', 0.1897)
->>> solve(EKTModel(en=0.7, theta_deg=18.0), params="jop2006").extra["reason"]
+>>> solve(EKTModel(en=0.7, theta_deg=18.0), params=jop).extra["reason"]
 'arrest'
 """
 
 from __future__ import annotations
 
-import json
 import math
 import time
 from dataclasses import asdict, dataclass
-from pathlib import Path
 from typing import Any, Mapping
 
 import numpy as np
@@ -54,9 +55,6 @@ from .model import EKTModel
 from .result import SolveResult
 
 ROUTE = "mu_i"
-
-#: Committed parameter sets (written by ``python -m continuum.rheology_fit``).
-PARAMS_FILE = Path(__file__).resolve().parent.parent / "validation" / "results" / "baseline_params.json"
 
 #: Literature set: glass beads, Jop, Forterre & Pouliquen (Nature 441, 2006). Their flow is
 #: incompressible, so φ(I) is not theirs: ``phi_max``/``phi_min`` come from the committed fit.
@@ -116,19 +114,10 @@ def volume_fraction(I, p: MuIParams):
 
 
 # ---------------------------------------------------------------- parameter sets
-def stored_sets(path: str | Path = PARAMS_FILE) -> dict[str, Any]:
-    """The committed parameter file as a dict (``{}`` when it does not exist yet)."""
-    path = Path(path)
-    if not path.is_file():
-        return {}
-    return json.loads(path.read_text())
-
-
-def resolve_params(spec: str | Mapping[str, Any] | MuIParams = "fit", path: str | Path = PARAMS_FILE) -> MuIParams:
-    """A `MuIParams` from a set name ("fit", "jop2006", … in `PARAMS_FILE`), a dict or itself.
-
-    "jop2006" works without the file for μ(I) (`JOP2006`) but takes φ(I) from the stored fit.
-    """
+def resolve_params(spec: str | Mapping[str, Any] | MuIParams = "fit",
+                   sets: Mapping[str, Any] | None = None) -> MuIParams:
+    """A `MuIParams` from a set name (a key of ``sets["mu_i"]``, ``sets`` being the content of the
+    committed parameter file, which the caller reads), a dict of the five parameters, or itself."""
     if isinstance(spec, MuIParams):
         return spec
     if isinstance(spec, Mapping):
@@ -139,12 +128,14 @@ def resolve_params(spec: str | Mapping[str, Any] | MuIParams = "fit", path: str 
         return MuIParams(*(float(spec[k]) for k in keys), label=str(spec.get("label", "custom")))
     if not isinstance(spec, str):
         raise ValueError(f"params must be a set name, a dict or MuIParams; got {type(spec).__name__}")
-    sets = stored_sets(path).get("mu_i", {})
-    if spec in sets:
-        v = sets[spec]["values"]
+    if sets is None:
+        raise ValueError(f"params {spec!r} names a stored set: pass param_sets (the parameter file's content, "
+                         "validation.baseline_fit.load_sets()) or a dict of mu_s, mu_2, I_0, phi_max, phi_min")
+    known = sets.get("mu_i", {})
+    if spec in known:
+        v = known[spec]["values"]
         return MuIParams(v["mu_s"], v["mu_2"], v["I_0"], v["phi_max"], v["phi_min"], label=spec)
-    names = sorted(set(sets) | {"jop2006"})
-    raise ValueError(f"params must be one of {names} (sets in {path.name}) or a dict; got {spec!r}")
+    raise ValueError(f"params must be one of {sorted(known)} (the stored sets) or a dict; got {spec!r}")
 
 
 def base_velocity(model: EKTModel, base_slip: float | None) -> tuple[float, str]:
@@ -227,6 +218,7 @@ def solve(
     model: EKTModel,
     *,
     params: str | Mapping[str, Any] | MuIParams = "fit",
+    param_sets: Mapping[str, Any] | None = None,
     base_slip: float | None = None,
     n: int = 401,
     **_ignored: Any,
@@ -235,7 +227,7 @@ def solve(
     t0 = time.perf_counter()
     if not (3 <= int(n) <= 10**6):
         raise ValueError(f"n (mass nodes) must satisfy 3 <= n <= 1e6; got {n!r}")
-    p = resolve_params(params)
+    p = resolve_params(params, param_sets)
     u_b, u_b_source = base_velocity(model, base_slip)
     extra: dict[str, Any] = {"params": p.to_dict(), "u_b_source": u_b_source, "no_meaning": ["Q", "T"],
                              "theta_range_deg": steady_theta_range(p)}

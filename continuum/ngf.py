@@ -27,8 +27,9 @@ incompressible NGF literature; "nonlocal" (variant) ν = φ(μ g/p^½). The vari
 the free surface: g' = 0 leaves g finite where p → 0, so I = μ g/p^½ grows without bound there
 and φ(I) turns negative in a surface layer that grid refinement resolves ("dilute" verdict).
 
-Parameter sets (``params``, in `continuum.mu_i.PARAMS_FILE`, written by
-``python -m continuum.rheology_fit``): "fit" (μ(I) fit, A fitted on one DEM scenario with g = 0
+Parameter sets (``params``: names of the committed parameter file, which the caller reads and
+passes in as ``param_sets``; written by ``python -m validation.baseline_fit``): "fit" (μ(I) fit,
+A fitted on one DEM scenario with g = 0
 at the base), "fit_wall" (μ(I) fit, A and g_wall fitted on that scenario, base_bc "wall"),
 "jop2006" (Jop et al.'s μ(I), HK2013's A = 0.48); explicit ``A``/``base_bc``/``g_wall`` win.
 
@@ -40,7 +41,8 @@ range where (n1) is defined) is "diverged", reason "nonfinite". ``A = 0`` is the
 μ(I) route on this grid. Q and T have no meaning here and are zeros (``extra["no_meaning"]``).
 
 >>> from continuum.model import EKTModel
->>> r = solve(EKTModel(en=0.7, theta_deg=26.0), params="jop2006", A=0.48)
+>>> jop = {**mu_i.JOP2006, "phi_max": 0.5925, "phi_min": 0.4270}
+>>> r = solve(EKTModel(en=0.7, theta_deg=26.0), params=jop, A=0.48)
 >>> r.status, r.extra["form"], r.extra["base_bc"]
 ('ok', 'kh2015', 'zero')
 >>> round(r.extra["h_stop"], 3)
@@ -69,26 +71,28 @@ A_HK2013 = 0.48
 
 
 def resolve_set(params: Any, A: float | None = None, base_bc: str | None = None,
-                g_wall: float | None = None) -> tuple[mu_i.MuIParams, float, str, float | None]:
+                g_wall: float | None = None, sets: Mapping[str, Any] | None = None
+                ) -> tuple[mu_i.MuIParams, float, str, float | None]:
     """(μ(I) parameters, A, base_bc, g_wall): explicit arguments win over the named or dict set.
 
-    A stored NGF set (``"ngf"`` in `continuum.mu_i.PARAMS_FILE`) names its μ(I) set
-    (``mu_i_set``), its A and, for a fluidising base, ``base_bc = "wall"`` and ``g_wall``;
-    "jop2006" without a stored NGF entry means HK2013's A = 0.48.
+    A stored NGF set (``sets["ngf"]``, ``sets`` the content of the committed parameter file that
+    the caller passes in) names its μ(I) set (``mu_i_set``), its A and, for a fluidising base,
+    ``base_bc = "wall"`` and ``g_wall``; "jop2006" without a stored NGF entry means HK2013's
+    A = 0.48.
     """
     stored: dict[str, Any] = {}
     mu_spec: Any = params
     if isinstance(params, str):
-        sets = mu_i.stored_sets().get("ngf", {})
-        if params in sets:
-            stored = {**sets[params].get("values", {}), **{k: sets[params][k] for k in ("base_bc",)
-                                                           if k in sets[params]}}
-            mu_spec = sets[params].get("mu_i_set", params)
+        known = (sets or {}).get("ngf", {})
+        if params in known:
+            stored = {**known[params].get("values", {}), **{k: known[params][k] for k in ("base_bc",)
+                                                            if k in known[params]}}
+            mu_spec = known[params].get("mu_i_set", params)
         elif params == "jop2006":
             stored = {"A": A_HK2013}
     elif isinstance(params, Mapping):
         stored = {k: params[k] for k in ("A", "base_bc", "g_wall") if k in params}
-    p = mu_i.resolve_params(mu_spec)
+    p = mu_i.resolve_params(mu_spec, sets)
     A = stored.get("A") if A is None else A
     if A is None:
         raise ValueError(f"A (nonlocal amplitude) is needed: pass A= or a params set with A; got params={params!r}")
@@ -166,6 +170,7 @@ def solve(
     model: EKTModel,
     *,
     params: str | Mapping[str, Any] | mu_i.MuIParams = "fit",
+    param_sets: Mapping[str, Any] | None = None,
     A: float | None = None,
     form: str = "kh2015",
     base_bc: str | None = None,
@@ -188,7 +193,7 @@ def solve(
         raise ValueError(f"n (cells) must satisfy 4 <= n <= 1e6; got {n!r}")
     if not (1 <= int(max_newton) <= 10**4 and 1 <= int(max_outer) <= 10**4):
         raise ValueError("max_newton and max_outer must satisfy 1 <= budget <= 1e4")
-    p, A, base_bc, g_wall = resolve_set(params, A, base_bc, g_wall)
+    p, A, base_bc, g_wall = resolve_set(params, A, base_bc, g_wall, param_sets)
     if base_bc not in BASE_BCS:
         raise ValueError(f"base_bc must be one of {BASE_BCS}; got {base_bc!r}")
     if base_bc == "wall" and (g_wall is None or not (0.0 <= g_wall <= 100.0)):

@@ -21,6 +21,8 @@ from __future__ import annotations
 from pathlib import Path
 
 REPO = Path(__file__).resolve().parents[1]
+#: The scenario files (the paper's matrix, scene variants), the input of every stage.
+SCENARIO_DIR = REPO / "validation" / "scenarios"
 #: The committed results of the validation (DEM entries, maps, reports).
 RESULTS_DIR = REPO / "validation" / "results"
 #: Benchmark results (`benchmarks/`).

@@ -33,6 +33,8 @@ from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
+from . import layout
+
 #: Volume (= mass, ρ_p = 1) of one sphere of diameter d = 1.
 PARTICLE_VOLUME = math.pi / 6.0
 #: Spacing (d) of the loose initial lattice the flowing spheres are placed on before settling.
@@ -45,7 +47,7 @@ MAX_BASE_AREA_FRACTION = 0.80
 #: the scenario's stated gap (the paper's printed ψ).
 PSI_SOURCES = ("measured", "printed")
 
-SCENARIO_DIR = Path(__file__).resolve().parent.parent / "validation" / "scenarios"
+SCENARIO_DIR = layout.SCENARIO_DIR
 #: Scene variants: named side questions on a paper scene (`variants`).
 VARIANT_DIR = SCENARIO_DIR / "variants"
 #: Environment variable naming directories of a researcher's own scenes (`scenario_dirs`).

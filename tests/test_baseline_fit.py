@@ -1,4 +1,4 @@
-"""Fits of μ(I), φ(I) and the NGF amplitude (continuum/rheology_fit.py) and the committed sets."""
+"""Fits of μ(I), φ(I) and the NGF amplitude (validation/baseline_fit.py) and the committed sets."""
 
 import json
 import math
@@ -8,7 +8,9 @@ import numpy as np
 import pytest
 from hypothesis import given, settings, strategies as st
 
-from continuum import mu_i, ngf, rheology_fit as rf
+from continuum import mu_i, ngf
+from harness import layout
+from validation import baseline_fit as rf
 from continuum.model import EKTModel
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -99,15 +101,19 @@ def test_wide_layout_uses_measured_stresses(tmp_path):
 
 
 def test_committed_parameter_file_is_consistent():
-    d = json.loads(mu_i.PARAMS_FILE.read_text())
+    d = rf.load_sets()
+    assert d == json.loads(layout.BASELINE_PARAMS.read_text())
     jop = d["mu_i"]["jop2006"]["values"]
     assert jop["mu_s"] == pytest.approx(math.tan(math.radians(20.9)), abs=1e-12)
     assert "Jop" in d["mu_i"]["jop2006"]["label"] and d["ngf"]["jop2006"]["values"]["A"] == 0.48
     fit = d["mu_i"]["fit"]
     for inp in fit["provenance"]["inputs"]:  # the DEM data of each input is what was fitted
+        # fitted from the committed data set, never from a report's output
+        assert inp["file"].startswith("validation/results/dem_"), inp["file"]
         f = ROOT / inp["file"]
-        if f.exists():  # if this fails, rerun `python -m continuum.rheology_fit` (stale fit)
-            assert rf.data_sha256(rf.read_dem_profile(f)) == inp["data_sha256"], inp["file"]
+        assert f.exists(), inp["file"]
+        # if this fails, rerun `python -m validation.baseline_fit` (the data set changed: stale fit)
+        assert rf.data_sha256(rf.read_dem_profile(f)) == inp["data_sha256"], inp["file"]
     v = fit["values"]
     assert 0 < v["mu_s"] < v["mu_2"] and set(fit["se"]) == set(v)
     mu_i.MuIParams(**v)  # a valid parameter set
@@ -118,3 +124,25 @@ def test_bad_input():
         rf.fit_friction([0.1], [0.5], [0.01], [0.01], free=("bogus",))
     with pytest.raises(ValueError, match="finite"):
         rf.fit_dilatancy([0.1, np.nan], [0.5, 0.5], [0.01, 0.01], [0.01, 0.01])
+
+
+def test_the_friction_fit_frees_only_the_parameters_the_points_determine():
+    """Points on (μ1) over a short, nearly straight stretch of I (0.15–0.4, as the paper's three
+    inclinations give) cannot separate μ_2 from I_0: the three-parameter fit's errors exceed its
+    values and the fit keeps I_0 fixed. Points over 1e-3 <= I <= 3 see the whole saturating curve
+    and determine all three. 30 points (the thinned core points of three scenes), noise 0.005 in
+    μ (the committed DEM's is ~0.01), 1 % in I; true μ_s = 0.38, Δμ = 0.26, I_0 = 0.28."""
+    rng = np.random.default_rng(11)
+
+    def points(lo, hi, n=30):
+        I = np.geomspace(lo, hi, n)
+        mu = 0.38 + 0.26 * I / (I + 0.28) + rng.normal(0, 0.005, n)
+        return I * (1 + rng.normal(0, 0.01, n)), mu, 0.01 * I, np.full(n, 0.005)
+
+    short = rf.fit_friction_identifiable(*points(0.15, 0.4))
+    assert short.free == ["mu_s", "dmu"] and short.fixed == {"I_0": pytest.approx(0.279)}
+    tried = short.provenance["identifiability"]["tried"]
+    assert not tried[0]["determined"] and max(tried[0]["relative_se"].values()) >= rf.MAX_RELATIVE_SE
+    wide = rf.fit_friction_identifiable(*points(1e-3, 3.0))
+    assert wide.free == ["mu_s", "dmu", "I_0"]
+    assert wide.values["I_0"] == pytest.approx(0.28, rel=0.2) and wide.values["mu_s"] == pytest.approx(0.38, abs=0.01)

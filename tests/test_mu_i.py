@@ -91,7 +91,10 @@ def test_bad_input_names_the_field():
     with pytest.raises(ValueError, match="mu_2"):
         mu_i.solve(m, params={**P, "mu_2": 0.1})
     with pytest.raises(ValueError, match="params"):
-        mu_i.solve(m, params="no-such-set")
+        mu_i.solve(m, params="no-such-set", param_sets={"mu_i": {}})
+    # the continuum layer never reads the data set: a set name needs the sets passed in
+    with pytest.raises(ValueError, match="param_sets"):
+        mu_i.solve(m, params="fit")
     with pytest.raises(ValueError, match="base_slip"):
         mu_i.solve(m, params=P, base_slip=-1.0)
     with pytest.raises(ValueError, match="missing"):
@@ -99,10 +102,13 @@ def test_bad_input_names_the_field():
 
 
 def test_stored_sets_are_labelled():
-    p = mu_i.resolve_params("jop2006")
+    from validation.baseline_fit import load_sets
+
+    sets = load_sets()
+    p = mu_i.resolve_params("jop2006", sets)
     assert p.mu_s == pytest.approx(math.tan(math.radians(20.9)), abs=1e-12)
     assert p.mu_2 == pytest.approx(math.tan(math.radians(32.76)), abs=1e-12) and p.I_0 == 0.279
-    fit = mu_i.resolve_params("fit")
+    fit = mu_i.resolve_params("fit", sets)
     assert 0 < fit.mu_s < fit.mu_2 and 0 < fit.phi_min < fit.phi_max < 1
 
 

@@ -108,11 +108,14 @@ def test_bad_input():
 
 
 def test_stored_sets():
-    assert ngf.resolve_set("jop2006")[1] == 0.48
-    p, A, bc, gw = ngf.resolve_set("fit_wall")
+    from validation.baseline_fit import load_sets
+
+    sets = load_sets()
+    assert ngf.resolve_set("jop2006", sets=sets)[1] == 0.48
+    p, A, bc, gw = ngf.resolve_set("fit_wall", sets=sets)
     assert bc == "wall" and gw > 0 and A >= 0 and p.label == "fit"
     assert ngf.resolve_set({**P, "A": 0.3})[1:] == (0.3, "zero", None)
-    assert ngf.resolve_set("fit_wall", A=0.1, base_bc="zero")[1:3] == (0.1, "zero")  # explicit wins
+    assert ngf.resolve_set("fit_wall", A=0.1, base_bc="zero", sets=sets)[1:3] == (0.1, "zero")  # explicit wins
 
 
 def test_fluidising_wall_and_dilatancy_variants():
@@ -144,11 +147,18 @@ def test_a_start_outside_the_dilatancy_law_is_a_dilute_verdict_not_a_nan():
               base_bc="zero")),
         (dict(en=0.6, theta_deg=31.187964342242694, mu=0.5792865604891346, sidewalls=True,
               mu_w=0.1972842544691684, l_y=71.32915928961933, holdup=7.272205216643039),
-         dict(params="fit", n=12, form="hk2013", dilatancy="local")),
+         # the stored "fit" set when the case was found (mu(I) fitted to quick-level DEM, A = 0)
+         dict(params={"mu_s": 0.3599073019431729, "mu_2": 0.6215128193829148, "I_0": 0.279,
+                      "phi_max": 0.5924647843659724, "phi_min": 0.4269819923939978, "A": 0.0},
+              n=12, form="hk2013", dilatancy="local")),
     ]
+    from validation.baseline_fit import load_sets
+
+    sets = load_sets()
     for mk, opts in cases:
         m = EKTModel(**mk)
-        p = ngf.resolve_set(opts["params"], opts.get("A"), opts.get("base_bc"), None)[0]
+        opts = {**opts, "param_sets": sets}
+        p = ngf.resolve_set(opts["params"], opts.get("A"), opts.get("base_bc"), None, sets)[0]
         # the premise, from (μ1)-(μ2) written out: I = I_0 (μ − μ_s)/(μ_2 − μ), φ = φ_max − (φ_max − φ_min) I
         t = math.tan(m.theta)
         I = p.I_0 * (t - p.mu_s) / (p.mu_2 - t)

@@ -412,12 +412,12 @@ def test_existence_claim_per_closure_reads_committed_maps(tmp_path):
 
 def test_baseline_cache_key_follows_the_stored_parameter_sets(tmp_path, monkeypatch):
     """A refit of the baseline parameters must invalidate cached mu_i/ngf solves (data, not code)."""
-    from continuum import mu_i
+    from harness import layout
     from validation import stage_continuum
 
     f = tmp_path / "baseline_params.json"
     f.write_text('{"a": 1}')
-    monkeypatch.setattr(mu_i, "PARAMS_FILE", f)
+    monkeypatch.setattr(layout, "BASELINE_PARAMS", f)
     k1, kb = stage_continuum.route_code("mu_i"), stage_continuum.route_code("bvp")
     f.write_text('{"a": 2}')
     assert stage_continuum.route_code("mu_i") != k1

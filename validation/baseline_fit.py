@@ -7,7 +7,8 @@ effective variance σ_y² + (f′(x) σ_x)² (errors in both the DEM abscissa an
   In a steady chute without sidewalls s/p = tan θ at every depth, so the points of one
   inclination constrain only one combination of (μ_s, Δμ, I_0): with fewer than three distinct
   inclinations `free_friction_parameters` frees μ_s only and keeps Δμ and I_0 of Jop et al.
-  (2006) fixed (recorded as ``fixed`` in the result).
+  (2006) fixed (recorded as ``fixed`` in the result); `fit_friction_identifiable` frees as many
+  as the points determine (standard errors below half the values).
 - `fit_dilatancy`: (μ2) ν = φ_max − (φ_max − φ_min) I to points (I, ν).
 - `fit_amplitude`: the NGF amplitude A of `continuum.ngf` (and, for a fluidising base, the base
   fluidity g_wall) to ONE DEM velocity profile; the other scenarios are then predictions.
@@ -16,16 +17,18 @@ Covariances are those of the linearised problem scaled by max(1, χ²/dof), so s
 scatter beyond the DEM standard errors widens them (never narrows). Coarse-graining at width w
 correlates neighbouring points, so DEM points are thinned to a spacing ≥ w (1 d) before fitting.
 
-DEM points come from coarse-grained profile CSVs, in either layout of this project: the report's
-long format (``source, field, z, value, se``; DEM rows only) or the committed data set's wide
-format (``z, nu, vx, p, sxz, gamma_dot`` and ``*_se``; s = −σ_xz). Where p or s is missing p is
+DEM points come from coarse-grained profile CSVs: the committed data set's wide format
+(``z, nu, vx, p, sxz, gamma_dot`` and ``*_se``; s = −σ_xz; `read_dem_profile` also reads a
+report's long format, ``source, field, z, value, se``, for a user's own file). Where p or s is missing p is
 hydrostatic, p(z) = cos θ ∫_z ν dz′, and s = p tan θ (steady, no sidewalls); γ̇ = du/dz by
 central differences. Core points lie more than ``layer`` (3 d) above z_b and below the free
 surface (the highest z where ν ≥ half the median of the denser half of the profile), the
-regions of `validation.compare`, which this layer may not import.
+regions of `validation.compare`.
 
-``python -m continuum.rheology_fit`` regenerates `continuum.mu_i.PARAMS_FILE` from the DEM
-profiles found under validation/results (no-sidewall scenarios; the highest fidelity of each).
+``python -m validation.baseline_fit`` regenerates the committed parameter file
+(`harness.layout.BASELINE_PARAMS`) from the committed DEM data set only (no-sidewall scenes on
+the paper's base; the highest fidelity of each), never from a report's output; `load_sets` reads
+it for the callers that pass ``param_sets`` to the baseline routes.
 """
 
 from __future__ import annotations
@@ -45,11 +48,21 @@ from typing import Any, Callable, Sequence
 import numpy as np
 from scipy.optimize import least_squares
 
-from . import mu_i, ngf
-from .model import EKTModel
-from .fileio import atomic_write_text
+from continuum import mu_i, ngf
+from continuum.fileio import atomic_write_text
+from continuum.model import EKTModel
+from harness import layout
 
-RESULTS = mu_i.PARAMS_FILE.parent
+RESULTS = layout.RESULTS_DIR
+
+
+def load_sets(path: str | Path = layout.BASELINE_PARAMS) -> dict[str, Any]:
+    """The committed parameter sets (``{"mu_i": {...}, "ngf": {...}}``; ``{}`` when the file does not
+    exist yet): what the baseline routes take as ``param_sets``."""
+    path = Path(path)
+    if not path.is_file():
+        return {}
+    return json.loads(path.read_text())
 FRICTION_NAMES = ("mu_s", "dmu", "I_0")
 JOP_FRICTION = {"mu_s": mu_i.JOP2006["mu_s"], "dmu": mu_i.JOP2006["mu_2"] - mu_i.JOP2006["mu_s"],
                 "I_0": mu_i.JOP2006["I_0"]}
@@ -140,6 +153,40 @@ def fit_friction(I, mu, sigma_I, sigma_mu, free: Sequence[str] | None = None,
     beta, cov, chi2, dof = _wls(f, dfdx, I, mu, sigma_I, sigma_mu, beta0,
                                 ([lo[k] for k in free], [hi[k] for k in free]))
     return _result(free, beta, cov, chi2, dof, len(np.atleast_1d(I)), fixed, provenance or {})
+
+
+#: Nested subsets of (μ1)'s parameters, most to fewest free (the others from Jop et al. 2006).
+FRICTION_SUBSETS = (("mu_s", "dmu", "I_0"), ("mu_s", "dmu"), ("mu_s",))
+#: A fitted parameter counts as determined when its standard error is below this fraction of its value.
+MAX_RELATIVE_SE = 0.5
+
+
+def fit_friction_identifiable(I, mu, sigma_I, sigma_mu, provenance: dict | None = None) -> FitResult:
+    """(μ1) fit with the most free parameters the data determine: the first subset of
+    `FRICTION_SUBSETS` (allowed by `free_friction_parameters`) whose every standard error is below
+    `MAX_RELATIVE_SE` of its value. Points that lie on a nearly straight stretch of μ(I) (a few
+    inclinations, I within a factor ~3) fit the saturating law as well with I_0 fixed as with it
+    free, and the three-parameter fit then trades μ_2 against I_0 along a valley of the χ²
+    (errors of several times the values); the subset that is determined is kept, and
+    ``provenance["identifiability"]`` records every subset tried with its relative errors and χ²/dof."""
+    allowed = set(free_friction_parameters(mu))
+    tried = []
+    fit = None
+    for free in FRICTION_SUBSETS:
+        if not set(free) <= allowed:
+            continue
+        fit = fit_friction(I, mu, sigma_I, sigma_mu, free=free, provenance=provenance)
+        rel = {k: (fit.se[k] / abs(fit.values[k]) if fit.values[k] else math.inf) for k in free}
+        ok = all(r < MAX_RELATIVE_SE for r in rel.values())
+        tried.append({"free": list(free), "relative_se": rel, "chi2_per_dof": fit.chi2 / fit.dof if fit.dof else None,
+                      "determined": ok})
+        if ok:
+            break
+    assert fit is not None  # ("mu_s",) is always allowed
+    fit.provenance = {**(provenance or {}), "identifiability": {
+        "rule": f"most free parameters whose standard errors are all < {MAX_RELATIVE_SE:g} x their values",
+        "tried": tried}}
+    return fit
 
 
 def fit_dilatancy(I, nu, sigma_I, sigma_nu, provenance: dict | None = None) -> FitResult:
@@ -286,7 +333,7 @@ SCEN = re.compile(r"en(?P<en>[0-9.]+)-th(?P<th>[0-9.]+)(?P<rest>[-\w]*)")
 
 
 def discover(results: Path = RESULTS) -> dict[str, dict[str, Any]]:
-    """No-sidewall DEM profiles per scenario: committed data set (paper > standard > quick) or report CSVs."""
+    """No-sidewall DEM profiles per scenario of the committed data set (paper > standard > quick)."""
     found: dict[str, dict[str, Any]] = {}
     rank = {"paper": 4, "standard": 3, "quick": 2, "smoke": 1}
     for f in sorted(results.glob("dem_*/*/*/profiles_w1.csv")):
@@ -297,17 +344,6 @@ def discover(results: Path = RESULTS) -> dict[str, dict[str, Any]]:
         cand = {"path": f, "level": level, "engine": engine, "en": float(m["en"]), "theta": float(m["th"].rstrip("."))}
         if scen not in found or rank.get(level, 0) > rank.get(found[scen]["level"], 0):
             found[scen] = cand
-    for f in sorted(results.glob("report_*/figures/profiles_*.csv")):
-        m = SCEN.fullmatch(f.stem[len("profiles_"):])
-        if not m or m["rest"] or f.stem[len("profiles_"):] in found:
-            continue
-        try:
-            read_dem_profile(f)
-        except ValueError:
-            continue  # no DEM rows in this figure
-        level = f.parts[-3][len("report_"):]
-        found[f.stem[len("profiles_"):]] = {"path": f, "level": level, "engine": "yade (report)",
-                                           "en": float(m["en"]), "theta": float(m["th"])}
     return found
 
 
@@ -331,7 +367,7 @@ def _git_commit() -> str | None:
 
 
 def build(results: Path = RESULTS, ngf_scenario: str | None = None) -> dict[str, Any]:
-    """The content of `continuum.mu_i.PARAMS_FILE`: fit and literature sets with provenance."""
+    """The content of the committed parameter file: fit and literature sets with provenance."""
     data = discover(results)
     if not data:
         raise ValueError(f"no DEM profiles with DEM rows found under {results}")
@@ -348,10 +384,10 @@ def build(results: Path = RESULTS, ngf_scenario: str | None = None) -> dict[str,
     cat = {k: np.concatenate([p[k] for p in pts]) for k in ("I", "sI", "mu", "smu", "nu", "snu")}
     prov = {"inputs": inputs, "core": "z_b + 3 d <= z <= h_DEM - 3 d (z_b = 1.5 d)",
             "method": "effective-variance weighted least squares, covariance scaled by chi2/dof",
-            "generated_by": "python -m continuum.rheology_fit", "git_commit": _git_commit(),
+            "generated_by": "python -m validation.baseline_fit", "git_commit": _git_commit(),
             "generated_at": datetime.now(timezone.utc).isoformat(timespec="seconds")}
     prov["point_spacing_d"] = 1.0
-    fric = fit_friction(cat["I"], cat["mu"], cat["sI"], cat["smu"], provenance=prov)
+    fric = fit_friction_identifiable(cat["I"], cat["mu"], cat["sI"], cat["smu"], provenance=prov)
     dil = fit_dilatancy(cat["I"], cat["nu"], cat["sI"], cat["snu"], provenance=prov)
     fit_vals = mu_i_values(fric, dil)
     fit_se = {"mu_s": fric.se.get("mu_s", 0.0), "mu_2": _se_sum(fric, ("mu_s", "dmu")), "I_0": fric.se.get("I_0", 0.0),
@@ -370,7 +406,8 @@ def build(results: Path = RESULTS, ngf_scenario: str | None = None) -> dict[str,
                             "label": "A = 0.48, Henann & Kamrin, PNAS 110 (2013), glass beads with Jop's mu(I)"}},
     }
     # the nonlocal amplitude: fitted on ONE scenario, predicted on the others
-    target = ngf_scenario or max(pts, key=lambda p: (p["level"] == "paper", p["en"]))["scenario"]
+    # the paper's own comparison scene where present: highest level, highest e_n, θ nearest 26°
+    target = ngf_scenario or max(pts, key=lambda p: (p["level"] == "paper", p["en"], -abs(p["theta"] - 26.0)))["scenario"]
     tp = next(p for p in pts if p["scenario"] == target)
     model = EKTModel(en=tp["en"], theta_deg=tp["theta"])
     prof = tp["prof"]
@@ -396,10 +433,10 @@ def main(argv: list[str] | None = None) -> int:
         print(__doc__)
         return 0
     out = build()
-    atomic_write_text(mu_i.PARAMS_FILE, json.dumps(out, indent=2) + "\n")
+    atomic_write_text(layout.BASELINE_PARAMS, json.dumps(out, indent=2) + "\n")
     v, se = out["mu_i"]["fit"]["values"], out["mu_i"]["fit"]["se"]
     print(", ".join(f"{k} = {v[k]:.4f} ± {se[k]:.4f}" for k in v), "; NGF", out["ngf"]["fit"]["values"],
-          "se", out["ngf"]["fit"]["se"], f"-> {mu_i.PARAMS_FILE}")
+          "se", out["ngf"]["fit"]["se"], f"-> {layout.BASELINE_PARAMS}")
     return 0
 
 

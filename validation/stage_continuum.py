@@ -23,6 +23,9 @@ from continuum import routes as route_registry
 from continuum.model import EKTModel
 from continuum.result import PROFILE_COLUMNS
 
+from harness import layout
+
+from . import baseline_fit
 from .cache import Cache, module_code_hash, stage_key
 from .config import ValidateConfig
 
@@ -32,9 +35,8 @@ def route_code(route: str) -> str:
     stored parameter sets they read (a refit changes their results as surely as a code edit)."""
     code = module_code_hash(route_registry.ROUTES.get(route, "continuum.routes"), "continuum.routes")
     if route in route_registry.PARAM_ROUTES:
-        from continuum.mu_i import PARAMS_FILE
-
-        data = PARAMS_FILE.read_bytes() if PARAMS_FILE.exists() else b""
+        f = layout.BASELINE_PARAMS
+        data = f.read_bytes() if f.exists() else b""
         code += ":" + hashlib.sha256(data).hexdigest()[:16]
     return code
 
@@ -119,7 +121,10 @@ def solve_route(cache: Cache, sid: str, stage: str, route: str, model: EKTModel,
 def run_spec(cache: Cache, spec: SolveSpec, log: Callable[[str], None]) -> dict[str, Any]:
     """Solve ``spec`` now and cache it (no cache lookup)."""
     t0 = time.perf_counter()
-    res = route_registry.solve(spec.route, EKTModel(**spec.model), **spec.options)
+    opts = dict(spec.options)
+    if spec.route in route_registry.PARAM_ROUTES:  # the stored sets, read here (their hash is in the key)
+        opts["param_sets"] = baseline_fit.load_sets()
+    res = route_registry.solve(spec.route, EKTModel(**spec.model), **opts)
     summ = summary_of(res, time.perf_counter() - t0)
     has_profile = bool(res.profile) and len(res.profile.get("z", ())) > 0
     cache.put(spec.sid, spec.stage, spec.key, summ, {"profile.csv": _profile_csv(res.profile)} if has_profile else {})

@@ -64,7 +64,10 @@ def _options(args: argparse.Namespace) -> dict:
         return {"inversion": args.inversion}
     opts = {}
     if args.route in routes.PARAM_ROUTES:
+        from validation.baseline_fit import load_sets
+
         opts["params"] = args.params
+        opts["param_sets"] = load_sets()
     if args.tol is not None:
         opts["tol"] = args.tol
     if args.time_limit is not None:

@@ -46,3 +46,24 @@ def test_docstring_examples(name):
     mod = importlib.import_module(name)
     failed, attempted = doctest.testmod(mod, optionflags=doctest.ELLIPSIS | doctest.NORMALIZE_WHITESPACE)
     assert attempted > 0 and failed == 0
+
+
+#: The worked examples (FiPy's ``examples/`` style): each module docstring is the example and its test.
+EXAMPLES = sorted((__import__("pathlib").Path(__file__).resolve().parents[1] / "examples").glob("*.py"))
+
+
+def test_there_are_worked_examples():
+    assert EXAMPLES, "examples/ holds no example"
+
+
+@pytest.mark.parametrize("path", EXAMPLES, ids=lambda p: p.name)
+def test_worked_example(path):
+    """The example's docstring runs (it builds a model, solves it by two routes and checks they
+    agree); run as a script it also plots."""
+    import importlib.util
+
+    spec = importlib.util.spec_from_file_location(f"examples_{path.stem}", path)
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    failed, attempted = doctest.testmod(mod, optionflags=doctest.ELLIPSIS | doctest.NORMALIZE_WHITESPACE)
+    assert attempted > 0 and failed == 0

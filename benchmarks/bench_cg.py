@@ -187,7 +187,7 @@ def main() -> None:
         print(rows[-1])
     out["yz_mode"] = rows
 
-    # the export of a sidewall run (validation.dem_dataset): the 66 d channel of our variants
+    # the export of a sidewall run (validation.dataset): the 66 d channel of our variants
     # (9662 flowing on 10 x 66 d) at the export's widths and grids: w = 1 (eq. 17) on 400 points,
     # w = 0.1 on a 0.05 d grid over the flow (z 0-17, 341 points); Simpson nodes every w/2 spanwise
     ex = synthetic(9662, lx=10.0, ly=66.0, periodic=(True, False, False))

@@ -29,7 +29,7 @@ Then the export (``harness dem-export``) of the killed run is itself killed ``--
 times and rerun: the entry must match a clean export of the same run directory file by file
 (sha256 of every profile and of cg_attrs.json), and no partial entry may be left behind. Last, one
 byte of the exported profile is flipped: reading the entry must fail with a message that names
-the file and the checksum (``validation.dem_dataset.load_entry(..., strict=True)``).
+the file and the checksum (``validation.dataset.load_entry(..., strict=True)``).
 
 Writes ``benchmarks/results/kill_at_random.json`` (every kill, every check). Run from the
 repository root (LAMMPS must be installed):
@@ -178,7 +178,7 @@ def _entry_hashes(entry: Path) -> dict[str, str]:
 
 def export_checks(run_dir: Path, work: Path, n_kills: int, rng: np.random.Generator, guard_s: float) -> dict[str, Any]:
     """Export killed ``n_kills`` times then completed, against a clean export; then a flipped byte."""
-    from validation import dem_dataset
+    from validation import dataset
 
     clean, killed = work / "export_clean", work / "export_killed"
     cmd = HARNESS + ["dem-export", str(run_dir), "--json"]
@@ -195,8 +195,8 @@ def export_checks(run_dir: Path, work: Path, n_kills: int, rng: np.random.Genera
                  and any(f.is_file() for f in p.iterdir())] if killed.exists() else []
     rel = run_dir.relative_to(run_dir.parents[2])  # <engine>/<scenario>/<fidelity>
     eng, sid, fid = rel.parts
-    e_clean = dem_dataset.entry_dir(clean, fid, eng, sid)
-    e_killed = dem_dataset.entry_dir(killed, fid, eng, sid)
+    e_clean = dataset.entry_dir(clean, fid, eng, sid)
+    e_killed = dataset.entry_dir(killed, fid, eng, sid)
     checks: dict[str, Any] = {"export_kills": kills}
     checks["no_partial_entry_after_kills"] = (not leftovers, f"non-empty directories without a manifest: {leftovers}")
     same = rc == 0 and _entry_hashes(e_clean) == _entry_hashes(e_killed)
@@ -207,12 +207,12 @@ def export_checks(run_dir: Path, work: Path, n_kills: int, rng: np.random.Genera
     data[len(data) // 2] ^= 0x01
     victim.write_bytes(bytes(data))
     try:
-        dem_dataset.load_entry(killed, fid, eng, sid, strict=True)
+        dataset.load_entry(killed, fid, eng, sid, strict=True)
         checks["corruption_detected"] = (False, "load_entry(strict=True) accepted a corrupted profile")
-    except dem_dataset.CorruptEntry as exc:
+    except dataset.CorruptEntry as exc:
         msg = str(exc)
         checks["corruption_detected"] = ("profiles_w1.csv" in msg and "sha256" in msg, msg[:300])
-    checks["corrupt_entry_not_used"] = (dem_dataset.load_entry(killed, fid, eng, sid) is None,
+    checks["corrupt_entry_not_used"] = (dataset.load_entry(killed, fid, eng, sid) is None,
                                         "load_entry (default) returns None for the corrupted entry")
     return checks
 

@@ -118,10 +118,10 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--segments", type=int, default=3, help="harness segments per attempt (default 3)")
     ap.add_argument("--out", type=Path, default=OUT)
     a = ap.parse_args(argv)
-    from validation import dem_dataset
+    from validation import dataset
 
     fid = fidelity.get("paper")
-    entry = dem_dataset.entry_dir(dem_dataset.RESULTS_DIR, "paper", a.engine, a.scenario)
+    entry = dataset.entry_dir(dataset.RESULTS_DIR, "paper", a.engine, a.scenario)
     prov = json.loads((entry / "provenance.json").read_text())
     sc = fid.apply(scenarios.get(a.scenario))
     contact = ContactParameters.from_restitution(sc.en, sc.kn, sc.mu, sc.mu_wall)

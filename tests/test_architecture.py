@@ -204,11 +204,11 @@ def test_the_run_package_is_entered_by_its_front_door():
 
 
 def test_the_coarse_graining_key_leaves_out_the_dem_runner():
-    # The committed DEM entries are keyed by the code of the coarse-graining (validation.dem_dataset.
+    # The committed DEM entries are keyed by the code of the coarse-graining (validation.dataset.
     # cg_code): an edit of the DEM runner (lifecycle, engines) must not make them "coarse-grained by an
     # earlier CG version". Importing any harness.dem module runs harness/dem/__init__, i.e. the runner.
     from validation.cache import module_closure
-    from validation.dem_dataset import CG_MODULE
+    from validation.dataset import CG_MODULE
 
     closure = module_closure((CG_MODULE,))
     assert "harness.cg.averaging" in closure and "harness.time_mean" in closure

@@ -15,7 +15,7 @@ import pytest
 from harness.boundary_values import base_values
 from harness.cg.averaging import CGAccumulator
 from harness.cg.fields import CGSpec
-from validation import dem_dataset
+from validation import dataset
 
 from test_coarse_grain import M1, contacts, make
 
@@ -117,7 +117,7 @@ def test_committed_basal_traction_carries_the_weight(entry):
 
     prov = json.loads((entry / "provenance.json").read_text())
     theta = float(prov["effective_scenario"]["theta"])
-    profiles = dem_dataset.read_profiles(entry)
+    profiles = dataset.read_profiles(entry)
     b = base_values(profiles, theta)
     tol = max(0.02 * b["s_b_momentum"], 3 * b["s_b_se"])
     assert abs(b["s_b"] - b["s_b_momentum"]) <= tol, (b["s_b"], b["s_b_momentum"], b["s_b_se"])
@@ -131,7 +131,7 @@ def test_committed_basal_traction_carries_the_weight(entry):
 def test_no_named_set_of_the_data_set_is_a_copy_of_a_main_entry():
     """A window kept as an earlier set is another window of the flow, never a copy of the main
     entry (a copy would pass as a perfect repeat); and the catalog lists each set's entry once."""
-    from validation.dem_dataset import VARIANTS_DIR, catalog, list_entries, load_entry
+    from validation.dataset import VARIANTS_DIR, catalog, list_entries, load_entry
 
     sets = [p for p in sorted((ROOT / VARIANTS_DIR).glob("*")) if p.is_dir()]
     assert sets
@@ -165,7 +165,7 @@ def test_committed_stress_profiles_obey_the_momentum_balance(entry):
     e = prov["effective_scenario"]
     if e.get("sidewalls"):
         pytest.skip("with sidewalls the walls take part of the weight (eq. 19's wall term)")
-    p = dem_dataset.read_profiles(entry)["w1"]
+    p = dataset.read_profiles(entry)["w1"]
     z, nu = p["z"].to_numpy(), np.nan_to_num(p["nu"].to_numpy())
     th = math.radians(float(e["theta"]))
     above = np.array([np.trapezoid(nu[z >= zz], z[z >= zz]) for zz in z])

@@ -85,16 +85,16 @@ def test_an_average_kept_as_chunks_equals_the_average_of_its_snapshots(tmp_path)
     """The export's profiles of a window whose first 24 of 40 snapshots survive only as a chunk
     equal those of all 40 snapshots: means to the 8 digits a chunk's CSV keeps, standard errors
     to the blocking estimator's scatter (independent partial means vs one blocked series)."""
-    from validation import dem_dataset
+    from validation import dataset
 
     run = _run_dir(tmp_path, 40)
-    whole = dem_dataset.coarse_grain_run(run, False, 20.0)
-    c = dem_dataset.reduce_to_chunk(run, upto=24, log=lambda m: None)
+    whole = dataset.coarse_grain_run(run, False, 20.0)
+    c = dataset.reduce_to_chunk(run, upto=24, log=lambda m: None)
     assert (c.i0, c.i1) == (0, 24) and (c.path / chunks.SLAB).exists()
     for i in range(24):  # a new session: the bundle kept the chunk, not the snapshots
         (run / "snapshots" / f"snap_{i:06d}.npz").unlink()
-    parts = dem_dataset.coarse_grain_run(run, False, 20.0)
-    for k in dem_dataset.WIDTHS:
+    parts = dataset.coarse_grain_run(run, False, 20.0)
+    for k in dataset.WIDTHS:
         a, b = whole[k], parts[k]
         assert np.array_equal(a["z"].to_numpy(), b["z"].to_numpy()) or np.allclose(a["z"], b["z"], rtol=1e-8)
         flow = a["nu"].to_numpy() > 0.05  # where there is material (ratio fields defined)
@@ -117,13 +117,13 @@ def test_an_average_kept_as_chunks_equals_the_average_of_its_snapshots(tmp_path)
 
 
 def test_a_chunk_needs_every_snapshot_of_its_range(tmp_path):
-    from validation import dem_dataset
+    from validation import dataset
 
     run = _run_dir(tmp_path, 10)
     (run / "snapshots" / "snap_000003.npz").unlink()
     with pytest.raises(ValueError, match=r"snapshots \[3\]"):
-        dem_dataset.reduce_to_chunk(run, log=lambda m: None)
-    assert dem_dataset.reduce_to_chunk(_run_dir(tmp_path / "b", 3), log=lambda m: None) is None  # < 4 snapshots
+        dataset.reduce_to_chunk(run, log=lambda m: None)
+    assert dataset.reduce_to_chunk(_run_dir(tmp_path / "b", 3), log=lambda m: None) is None  # < 4 snapshots
 
 
 def _fake_run(run):
@@ -132,10 +132,10 @@ def _fake_run(run):
 
 def test_a_resumed_window_continues_from_its_chunks_and_restarts_only_when_they_do_not_cover_it(tmp_path):
     from harness.dem.run.phases import Run as _Run
-    from validation import dem_dataset
+    from validation import dataset
 
     run = _run_dir(tmp_path, 12)
-    dem_dataset.reduce_to_chunk(run, upto=8, log=lambda m: None)
+    dataset.reduce_to_chunk(run, upto=8, log=lambda m: None)
     for i in range(8):
         (run / "snapshots" / f"snap_{i:06d}.npz").unlink()
     st = {"phase": "average", "avg_i0": 0, "snapshot_index": 12, "t": 124.0, "t_avg0": 100.0}
@@ -178,17 +178,17 @@ def test_the_window_of_a_state_written_before_avg_i0_was_recorded(tmp_path):
 def test_the_report_lists_bundled_runs_with_what_their_window_kept(tmp_path):
     """A run in the resume bundle shows as in progress with its averaged time and how much of
     its averaging window is kept as partial averages (what survives the next resume)."""
-    from validation import dem_dataset
+    from validation import dataset
 
     run = _run_dir(tmp_path / "src", 8)
-    dem_dataset.reduce_to_chunk(run, upto=6, log=lambda m: None)
-    dest = tmp_path / "results" / dem_dataset.RESUME_DIR / "yade" / "en0.7-th26" / "paper"
+    dataset.reduce_to_chunk(run, upto=6, log=lambda m: None)
+    dest = tmp_path / "results" / dataset.RESUME_DIR / "yade" / "en0.7-th26" / "paper"
     dest.mkdir(parents=True)
     shutil.copytree(run / chunks.CHUNK_DIR, dest / chunks.CHUNK_DIR)
     st = {"phase": "average", "t": 130.0, "t_tilt": 20.0, "t_avg0": 114.0, "avg_i0": 0, "snapshot_index": 8,
           "steps": 10, "wall_s": 2.0, "core": {"max_core_relse": 0.03}}
     (dest / "state.json").write_text(json.dumps(st))
-    (row,) = dem_dataset.in_progress(tmp_path / "results")
+    (row,) = dataset.in_progress(tmp_path / "results")
     assert (row["engine"], row["scenario"], row["level"], row["phase"]) == ("yade", "en0.7-th26", "paper", "average")
     assert row["t_averaged"] == 16.0 and row["t_flow"] == 110.0
     assert row["window_snapshots"] == 8 and row["kept_as_chunks"] == 6 and row["max_core_relse"] == 0.03
@@ -236,13 +236,13 @@ def test_an_export_of_chunks_from_an_earlier_cg_says_so(tmp_path):
     """Profiles combined from a chunk another CG version wrote carry a ``mixed:`` code (the
     report then labels the entry "coarse-grained by an earlier CG version"); chunks of today's
     CG with or without later snapshots carry today's code."""
-    from validation import dem_dataset
+    from validation import dataset
 
     run = _run_dir(tmp_path, 12)
-    c = dem_dataset.reduce_to_chunk(run, upto=8, log=lambda m: None)
-    now = dem_dataset.cg_code()
-    assert dem_dataset.combined_cg_code([c], True) == now
-    assert dem_dataset.combined_cg_code([c], False) == now
+    c = dataset.reduce_to_chunk(run, upto=8, log=lambda m: None)
+    now = dataset.cg_code()
+    assert dataset.combined_cg_code([c], True) == now
+    assert dataset.combined_cg_code([c], False) == now
     assert json.loads((c.path / chunks.META).read_text())["cg_code"] == now
     old = SimpleNamespace(meta=lambda: {"cg_code": "0123456789abcdef"})
     # the export records it: a chunk rewritten as if an older CG had made it
@@ -254,22 +254,22 @@ def test_an_export_of_chunks_from_an_earlier_cg_says_so(tmp_path):
     (run / "status.json").write_text(json.dumps({"status": "ok"}))
     for i in range(8):  # a new session: the chunk stands for its snapshots
         (run / "snapshots" / f"snap_{i:06d}.npz").unlink()
-    dem_dataset.export_run(run, tmp_path / "results", log=lambda m: None)
-    e = dem_dataset.load_entry(tmp_path / "results", "paper", "yade", "en0.7-th26")
+    dataset.export_run(run, tmp_path / "results", log=lambda m: None)
+    e = dataset.load_entry(tmp_path / "results", "paper", "yade", "en0.7-th26")
     assert e.cg_code == "mixed:" + ",".join(sorted(["0123456789abcdef", now]))  # the report: "earlier CG version"
     # the entry keeps the window's slab series (chunk + snapshots after it): its core errors can be redone
     assert e.series is not None and len(e.series["t"]) == e.profiles["w1"].attrs["n_snapshots"]
-    assert dem_dataset.series_errors(e)["u_core_tau"] > 0
+    assert dataset.series_errors(e)["u_core_tau"] > 0
     (c.path / chunks.META).write_text(json.dumps(meta))
-    assert dem_dataset.combined_cg_code([old], False) == "0123456789abcdef"
-    assert dem_dataset.combined_cg_code([old, c], True) == "mixed:" + ",".join(sorted(["0123456789abcdef", now]))
+    assert dataset.combined_cg_code([old], False) == "0123456789abcdef"
+    assert dataset.combined_cg_code([old, c], True) == "mixed:" + ",".join(sorted(["0123456789abcdef", now]))
 
 
 def _bundle(results, run, state_extra=None, engine="yade"):
     """Put a run's chunks and averaging state into the resume bundle under ``results``."""
-    from validation import dem_dataset
+    from validation import dataset
 
-    dest = results / dem_dataset.RESUME_DIR / engine / "en0.7-th26" / "paper"
+    dest = results / dataset.RESUME_DIR / engine / "en0.7-th26" / "paper"
     dest.mkdir(parents=True)
     shutil.copytree(run / chunks.CHUNK_DIR, dest / chunks.CHUNK_DIR)
     shutil.copyfile(run / "scene.json", dest / "scene.json")
@@ -281,16 +281,16 @@ def _bundle(results, run, state_extra=None, engine="yade"):
 
 def _committed(results, run, engine="lammps"):
     """A committed entry (manifest last) holding the whole-window CG profiles of ``run``."""
-    from validation import dem_dataset
+    from validation import dataset
     from validation.cache import write_manifest
 
-    d = dem_dataset.entry_dir(results, "paper", engine, "en0.7-th26")
+    d = dataset.entry_dir(results, "paper", engine, "en0.7-th26")
     d.mkdir(parents=True)
-    names = dem_dataset.write_profiles(d, dem_dataset.coarse_grain_run(run, False, 20.0))
+    names = dataset.write_profiles(d, dataset.coarse_grain_run(run, False, 20.0))
     prov = {"scenario": "en0.7-th26", "engine": engine, "steps": 1}
     (d / "provenance.json").write_text(json.dumps(prov))
     (d / "status.json").write_text(json.dumps({"status": "ok"}))
-    write_manifest(d, dem_dataset.entry_key(prov), {"cg_code": dem_dataset.cg_code()},
+    write_manifest(d, dataset.entry_key(prov), {"cg_code": dataset.cg_code()},
                    names + ["provenance.json", "status.json"])
 
 
@@ -299,13 +299,13 @@ def test_a_run_still_averaging_is_compared_provisionally_with_the_other_engines_
     the same flow statistics (another seed) agree in every core quantity; the same flow moving
     2 (g d)^½ faster (8 combined s.e. of core u: the column's AR(1) velocity makes them ~0.25)
     does not agree in u_core."""
-    from validation import dem_dataset, stage_compare
+    from validation import dataset, stage_compare
 
     ref = _run_dir(tmp_path / "ref", 40, seed=1)
     results = tmp_path / "results"
     _committed(results, ref)
     same = _run_dir(tmp_path / "same", 24, seed=2)
-    dem_dataset.reduce_to_chunk(same, log=lambda m: None)
+    dataset.reduce_to_chunk(same, log=lambda m: None)
     _bundle(results, same)
     got = stage_compare.provisional_engine_agreement(results)
     by = {r["quantity"]: r for r in got["rows"]}
@@ -323,8 +323,8 @@ def test_a_run_still_averaging_is_compared_provisionally_with_the_other_engines_
         d["vel"][~d["fixed"].astype(bool), 0] += 2.0
         write_snapshot(f, **{k: d[k] for k in ("time", "box", "periodic", "pos", "vel", "omega", "radius",
                                                 "mass", "fixed")})
-    dem_dataset.reduce_to_chunk(fast, log=lambda m: None)
-    shutil.rmtree(results / dem_dataset.RESUME_DIR)
+    dataset.reduce_to_chunk(fast, log=lambda m: None)
+    shutil.rmtree(results / dataset.RESUME_DIR)
     _bundle(results, fast)
     by = {r["quantity"]: r for r in stage_compare.provisional_engine_agreement(results)["rows"]}
     assert not by["u_core"]["agree"] and by["u_core"]["z"] < -3 and by["nu_core"]["agree"]
@@ -332,17 +332,17 @@ def test_a_run_still_averaging_is_compared_provisionally_with_the_other_engines_
     # a chunk ending before the state's snapshot index (the last few snapshots were not reduced):
     # the comparison uses what the chunks hold and coarse-grains nothing
     part = _run_dir(tmp_path / "part", 24, seed=2)
-    dem_dataset.reduce_to_chunk(part, upto=20, log=lambda m: None)
-    shutil.rmtree(results / dem_dataset.RESUME_DIR)
+    dataset.reduce_to_chunk(part, upto=20, log=lambda m: None)
+    shutil.rmtree(results / dataset.RESUME_DIR)
     _bundle(results, part)
     by = {r["quantity"]: r for r in stage_compare.provisional_engine_agreement(results)["rows"]}
     assert by["u_core"]["n_snapshots"] == 20 and by["u_core"]["t_last"] == 138.0
 
     # no provisional rows for a run not averaging, nor without the other engine's entry
-    shutil.rmtree(results / dem_dataset.RESUME_DIR)
+    shutil.rmtree(results / dataset.RESUME_DIR)
     _bundle(results, fast, {"phase": "flow"})
     assert stage_compare.provisional_engine_agreement(results) == {"rows": [], "profiles": {}}
-    shutil.rmtree(results / dem_dataset.RESUME_DIR)
+    shutil.rmtree(results / dataset.RESUME_DIR)
     _bundle(results, fast, engine="lammps")
     assert stage_compare.provisional_engine_agreement(results) == {"rows": [], "profiles": {}}
 
@@ -372,7 +372,7 @@ def test_a_local_run_from_an_older_partial_average_says_which_cg_made_it(tmp_pat
     mixed CG code and says so in its source, and its cache key differs from that of profiles made
     by today's code alone (so a later re-coarse-graining is not mistaken for the same result)."""
     from harness import scenarios as sc_mod
-    from validation import dem_dataset, stage_dem
+    from validation import dataset, stage_dem
     from validation.cache import Cache
     from validation.config import ValidateConfig
 
@@ -386,17 +386,17 @@ def test_a_local_run_from_an_older_partial_average_says_which_cg_made_it(tmp_pat
     (rdir / "provenance.json").write_text(json.dumps(prov))
     (rdir / "status.json").write_text(json.dumps({"status": "ok", "steps": 1}))
     today = stage_dem.dem_stage(Cache(tmp_path / "c1"), sc, cfg)
-    assert today["cg_code"] == dem_dataset.cg_code() and today["source"] == "local run"
+    assert today["cg_code"] == dataset.cg_code() and today["source"] == "local run"
 
-    c = dem_dataset.reduce_to_chunk(rdir, upto=12, log=lambda m: None)
+    c = dataset.reduce_to_chunk(rdir, upto=12, log=lambda m: None)
     meta = json.loads((c.path / chunks.META).read_text())
     (c.path / chunks.META).write_text(json.dumps(dict(meta, cg_code="older")))
     for i in range(12):
         (rdir / "snapshots" / f"snap_{i:06d}.npz").unlink()
     out = stage_dem.dem_stage(Cache(tmp_path / "c2"), sc, cfg)
-    assert out["cg_code"] == "mixed:" + ",".join(sorted([dem_dataset.cg_code(), "older"]))
+    assert out["cg_code"] == "mixed:" + ",".join(sorted([dataset.cg_code(), "older"]))
     assert "earlier CG" in out["source"] and out["profile"] is not None
-    assert dem_dataset.entry_key(prov, out["cg_code"]) != dem_dataset.entry_key(prov)
+    assert dataset.entry_key(prov, out["cg_code"]) != dataset.entry_key(prov)
 
 
 def test_the_data_set_says_whether_the_averaging_window_itself_drifts(tmp_path):
@@ -404,7 +404,7 @@ def test_the_data_set_says_whether_the_averaging_window_itself_drifts(tmp_path):
     averaging window of an energy series (the last 500 of 600 (d/g)^1/2, 0.2 apart): stationary AR(1)
     noise of 2 % gives no detected drift (|drift| within its 90 % half-width); the same noise on a
     10 % ramp over the window gives a drift of ~0.10 beyond its half-width and the verdict drifting."""
-    from validation import dem_dataset
+    from validation import dataset
 
     t = np.arange(0.0, 600.0, 0.2)
     noise = ar1(len(t), 0.95, 0.02, np.random.default_rng(3))
@@ -412,7 +412,7 @@ def test_the_data_set_says_whether_the_averaging_window_itself_drifts(tmp_path):
         ke = 1e4 * (1.0 + noise + ramp * np.clip((t - 100.0) / 500.0, 0.0, None))
         f = tmp_path / f"energy_{ramp}.csv"
         pd.DataFrame({"t": t, "KE": ke, "h": 17.5 + 0 * t, "u_mean": 0 * t, "steps": 0 * t}).to_csv(f, index=False)
-        d = dem_dataset.window_drift(pd.read_csv(f), float(t[-1]), 500.0, "paper")
+        d = dataset.window_drift(pd.read_csv(f), float(t[-1]), 500.0, "paper")
         assert (abs(d["avg_ke_drift"]) > d["avg_ke_drift_ci"]) == detected, d
         if detected:
             assert d["avg_ke_drift"] == pytest.approx(0.10 / 1.05, abs=0.03) and d["avg_window_steady"] is False
@@ -423,18 +423,18 @@ def test_the_data_set_says_whether_the_averaging_window_itself_drifts(tmp_path):
             # 2500 samples (64 tau; after a quadratic detrend) falls short of its plateau and underestimates
             # it (median 4.8 over 20 seeds): a positive tau of the right order, not the exact one
             assert 2.0 < d["avg_ke_tau"] < 10.0
-    assert dem_dataset.window_drift(None, 600.0, 500.0, "paper")["avg_ke_drift"] is None
+    assert dataset.window_drift(None, 600.0, 500.0, "paper")["avg_ke_drift"] is None
 
 
 def test_the_committed_engine_pairs_name_each_runs_averaging_window():
     """On the committed data set: every row of a pair of engines carries both runs' window verdicts,
-    the same as the data-set table's (one computation, `dem_dataset.window_drift`)."""
-    from validation import dem_dataset, stage_compare
+    the same as the data-set table's (one computation, `dataset.window_drift`)."""
+    from validation import dataset, stage_compare
 
     ea = stage_compare.committed_engine_agreement()
     assert ea["rows"], "the committed data set has engine pairs (paper and quick en0.7-th26)"
     cat = {(r["level"], r["engine"], r["scenario"]): r["avg_window_verdict"]
-           for r in dem_dataset.catalog()["rows"] if r["set"] == "main"}
+           for r in dataset.catalog()["rows"] if r["set"] == "main"}
     for r in ea["rows"]:
         for eng in ("lammps", "yade"):
             assert r[f"window_{eng}"] == cat[(r["level"], eng, r["scenario"])]
@@ -448,14 +448,14 @@ def test_the_window_s_slab_series_survives_its_snapshots(tmp_path):
     velocity is an AR(1) of phi = 0.9 per snapshot, 2 (d/g)^1/2 apart (tau = 2 (1 + phi)/(1 - phi) =
     38 (d/g)^1/2), so 40 snapshots hold ~2 tau and blocking cannot reach its plateau."""
     from harness.dem import profiles as slab
-    from validation import dem_dataset
+    from validation import dataset
 
     run = _run_dir(tmp_path, 40, phi=0.9)
     whole = slab.slab_series(sorted((run / "snapshots").glob("snap_*.npz")))
-    dem_dataset.reduce_to_chunk(run, upto=24, log=lambda m: None)
+    dataset.reduce_to_chunk(run, upto=24, log=lambda m: None)
     for i in range(24):
         (run / "snapshots" / f"snap_{i:06d}.npz").unlink()
-    got = dem_dataset.window_series(run)
+    got = dataset.window_series(run)
     assert got["u"].shape == whole["u"].shape == (40, len(whole["z"]))
     np.testing.assert_allclose(got["t"], 100.0 + 2.0 * np.arange(40))
     np.testing.assert_allclose(got["u"], whole["u"], rtol=1e-6, equal_nan=True)
@@ -463,11 +463,11 @@ def test_the_window_s_slab_series_survives_its_snapshots(tmp_path):
     assert c["u_converged"] is False and c["u_tau"] > 4.0  # the slow mean velocity shows, underestimated
     # a chunk written before series were kept leaves a gap: no series rather than a partial one
     (next((run / chunks.CHUNK_DIR).iterdir()) / chunks.SERIES).unlink()
-    assert dem_dataset.window_series(run) is None
+    assert dataset.window_series(run) is None
 
 
 def test_an_export_with_a_stride_coarse_grains_every_kth_snapshot_and_records_it(tmp_path):
-    from validation import dem_dataset
+    from validation import dataset
 
     run = _run_dir(tmp_path, 12)
     (run / "provenance.json").write_text(json.dumps({"scenario": "en0.7-th26", "engine": "yade",
@@ -475,8 +475,8 @@ def test_an_export_with_a_stride_coarse_grains_every_kth_snapshot_and_records_it
                                                      "effective_scenario": {"sidewalls": False, "lz": 20.0}}))
     (run / "status.json").write_text(json.dumps({"status": "ok"}))
     with pytest.raises(ValueError, match="stride"):
-        dem_dataset.export_run(run, tmp_path / "results", log=lambda m: None, stride=0)
-    entry = dem_dataset.export_run(run, tmp_path / "results", log=lambda m: None, stride=3)
-    e = dem_dataset.load_entry(tmp_path / "results", "paper", "yade", "en0.7-th26")
+        dataset.export_run(run, tmp_path / "results", log=lambda m: None, stride=0)
+    entry = dataset.export_run(run, tmp_path / "results", log=lambda m: None, stride=3)
+    e = dataset.load_entry(tmp_path / "results", "paper", "yade", "en0.7-th26")
     assert e.profiles["w1"].attrs["n_snapshots"] == 4  # snapshots 0, 3, 6, 9 of 12
     assert json.loads((entry / "manifest.json").read_text())["payload"]["snapshot_stride"] == 3

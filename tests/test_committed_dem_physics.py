@@ -24,17 +24,17 @@ import pytest
 
 from harness import energy_budget as eb
 from harness.dem import steady
-from validation import dem_dataset
+from validation import dataset
 
-ROOT = dem_dataset.RESULTS_DIR
+ROOT = dataset.RESULTS_DIR
 
 
 def _steady_entries() -> list:
     out = []
-    for fid, eng, sid in dem_dataset.list_entries(ROOT):
+    for fid, eng, sid in dataset.list_entries(ROOT):
         if fid != "paper" or eng != "lammps":
             continue
-        d = dem_dataset.entry_dir(ROOT, fid, eng, sid)
+        d = dataset.entry_dir(ROOT, fid, eng, sid)
         try:
             v = json.loads((d / "verdicts.json").read_text()).get("steady_state") or {}
         except (OSError, ValueError):

@@ -13,7 +13,7 @@ from pathlib import Path
 
 import pytest
 
-from validation import dem_dataset
+from validation import dataset
 
 _path = Path(__file__).resolve().parent.parent / "benchmarks" / "bench_kill_at_random.py"
 _spec = importlib.util.spec_from_file_location("bench_kill_at_random", _path)
@@ -33,7 +33,7 @@ def test_a_run_killed_at_random_moments_resumes_with_its_series_and_window_intac
 
 
 def _entry(root: Path) -> Path:
-    d = dem_dataset.entry_dir(root, "smoke", "lammps", "en0.5-th26")
+    d = dataset.entry_dir(root, "smoke", "lammps", "en0.5-th26")
     d.mkdir(parents=True)
     files = {"provenance.json": b"{}", "status.json": b'{"status": "ok"}', "profiles_w1.csv": b"z,nu\n1.0,0.5\n"}
     for name, data in files.items():
@@ -45,15 +45,15 @@ def _entry(root: Path) -> Path:
 
 def test_manifest_problems_name_the_file_and_the_checksum(tmp_path):
     d = _entry(tmp_path)
-    assert dem_dataset.manifest_problems(d) == []
+    assert dataset.manifest_problems(d) == []
     (d / "profiles_w1.csv").write_bytes(b"z,nu\n1.0,0.6\n")  # one digit changed
     (d / "status.json").unlink()
-    probs = dem_dataset.manifest_problems(d)
+    probs = dataset.manifest_problems(d)
     assert len(probs) == 2
     assert any("profiles_w1.csv: sha256" in p and "differs from manifest.json" in p for p in probs)
     assert any("status.json: missing" in p for p in probs)
-    with pytest.raises(dem_dataset.CorruptEntry, match="profiles_w1.csv: sha256"):
-        dem_dataset.load_entry(tmp_path, "smoke", "lammps", "en0.5-th26", strict=True)
-    assert dem_dataset.load_entry(tmp_path, "smoke", "lammps", "en0.5-th26") is None
+    with pytest.raises(dataset.CorruptEntry, match="profiles_w1.csv: sha256"):
+        dataset.load_entry(tmp_path, "smoke", "lammps", "en0.5-th26", strict=True)
+    assert dataset.load_entry(tmp_path, "smoke", "lammps", "en0.5-th26") is None
     (d / "manifest.json").write_text("{not json")
-    assert "unreadable" in dem_dataset.manifest_problems(d)[0]
+    assert "unreadable" in dataset.manifest_problems(d)[0]

@@ -425,16 +425,16 @@ def test_a_committed_entry_continues_the_same_trajectory_as_its_run(tmp_path):
     (serial LAMMPS is deterministic and the checkpoint is the same file)."""
     from harness.dem.run import run_scenario
     from harness.dem.lammps import LammpsEngine
-    from validation import dem_dataset
+    from validation import dataset
 
     src = run_scenario("en0.5-th26", TINY, root=tmp_path / "a", engine=LammpsEngine(), progress=False)
     assert src.failure is None, src.message
-    entry = dem_dataset.export_run(src.result_dir, tmp_path / "results", log=lambda m: None)
+    entry = dataset.export_run(src.result_dir, tmp_path / "results", log=lambda m: None)
     assert not (entry / "state.json").exists()
     # the base plane, measured at export from the last snapshot and again from the checkpoint
     # (read back by LAMMPS): the glued layer is the same in both, to the last digit
-    at_export = json.loads((entry / dem_dataset.BASE_PLANE_FILE).read_text())
-    again = dem_dataset.write_base_plane(entry, log=lambda m: None)
+    at_export = json.loads((entry / dataset.BASE_PLANE_FILE).read_text())
+    again = dataset.write_base_plane(entry, log=lambda m: None)
     assert at_export["n_glued"] == again["n_glued"] == TINY.apply(_scenarios.get("en0.5-th26")).n_base
     assert at_export["gap_glued"] == pytest.approx(again["gap_glued"], abs=1e-9)
     by_run = run_scenario("en0.7-th26", TINY, root=tmp_path / "a", engine=LammpsEngine(), progress=False,

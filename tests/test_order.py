@@ -163,17 +163,17 @@ def test_an_ordered_run_is_exported_without_profiles_and_listed_in_the_catalog(t
     """dem-export keeps an ordered run (records, series, verdicts with the layering checks) and
     the report's catalog lists it under its variant set, with its layering series."""
     from harness.dem.run import run_scenario
-    from validation import dem_dataset, stage_compare
+    from validation import dataset, stage_compare
 
     fid = ordering_fidelity()
     r = run_scenario("en0.7-th24", fid, root=tmp_path / "runs", engine=LayeringEngine(t_order=7.0), progress=False)
     assert r.status == "ordered"
-    dest = tmp_path / "results" / dem_dataset.VARIANTS_DIR / "from_rest"
-    entry = dem_dataset.export_run(r.result_dir, dest, log=lambda m: None)
+    dest = tmp_path / "results" / dataset.VARIANTS_DIR / "from_rest"
+    entry = dataset.export_run(r.result_dir, dest, log=lambda m: None)
     assert not list(entry.glob("profiles_*.csv"))
     v = json.loads((entry / "verdicts.json").read_text())
     assert v["status"] == "ordered" and v["t_ordered"] == pytest.approx(9.0) and len(v["layering"]) == 19
-    cat = dem_dataset.catalog(tmp_path / "results")
+    cat = dataset.catalog(tmp_path / "results")
     (row,) = cat["rows"]
     assert row["set"] == "from_rest" and row["status"] == "ordered" and row["psi_z"] > 0.8
     (series,) = cat["layering"].values()
@@ -183,7 +183,7 @@ def test_an_ordered_run_is_exported_without_profiles_and_listed_in_the_catalog(t
 
 
 def test_a_run_without_snapshots_that_is_not_ordered_is_refused(tmp_path):
-    from validation import dem_dataset
+    from validation import dataset
 
     d = tmp_path / "run"
     d.mkdir()
@@ -191,7 +191,7 @@ def test_a_run_without_snapshots_that_is_not_ordered_is_refused(tmp_path):
                                                    "fidelity": {"name": "paper"}}))
     (d / "status.json").write_text(json.dumps({"status": "ok"}))
     with pytest.raises(ValueError, match="no snapshots"):
-        dem_dataset.export_run(d, tmp_path / "results", log=lambda m: None)
+        dataset.export_run(d, tmp_path / "results", log=lambda m: None)
 
 
 def test_a_crystallized_run_is_no_start_for_a_continuation(tmp_path):

@@ -227,10 +227,10 @@ def _fake_entry(root, fidelity, sid, nu, T, u, se=0.01, engine="lammps", wall=10
     100 flowing spheres), so the entry passes the check that it ran the scene it is filed under."""
     import pandas as pd
 
-    from validation import dem_dataset
+    from validation import dataset
     from validation.cache import write_manifest
 
-    d = dem_dataset.entry_dir(root, fidelity, engine, sid)
+    d = dataset.entry_dir(root, fidelity, engine, sid)
     d.mkdir(parents=True)
     z = np.linspace(0, 30, 301)
     flow = (z > 1.0) & (z < 20.0)
@@ -239,7 +239,7 @@ def _fake_entry(root, fidelity, sid, nu, T, u, se=0.01, engine="lammps", wall=10
     for k in ("nu", "T", "vx", "Qz"):
         df[f"{k}_se"] = se
     names = []
-    for _, (_, _, fname) in dem_dataset.WIDTHS.items():
+    for _, (_, _, fname) in dataset.WIDTHS.items():
         df.to_csv(d / fname, index=False)
         names.append(fname)
     eff = {"n_flowing": 100}
@@ -251,18 +251,18 @@ def _fake_entry(root, fidelity, sid, nu, T, u, se=0.01, engine="lammps", wall=10
     prov = {"scenario": sid, "engine": engine, "effective_scenario": eff, "steps": steps, **prov_extra}
     (d / "provenance.json").write_text(json.dumps(prov))
     (d / "status.json").write_text(json.dumps({"status": "ok", "wall_s": wall, "steps": steps}))
-    write_manifest(d, dem_dataset.entry_key(prov), {"cg_code": "test"}, names + ["provenance.json", "status.json"])
+    write_manifest(d, dataset.entry_key(prov), {"cg_code": "test"}, names + ["provenance.json", "status.json"])
     return d
 
 
 def test_committed_entry_is_verified_by_its_manifest(tmp_path):
-    from validation import dem_dataset
+    from validation import dataset
 
     d = _fake_entry(tmp_path, "paper", "en0.7-th26", 0.55, 0.1, 8.0)
-    e = dem_dataset.load_entry(tmp_path, "paper", "lammps", "en0.7-th26")
-    assert e is not None and set(e.profiles) == set(dem_dataset.WIDTHS)
+    e = dataset.load_entry(tmp_path, "paper", "lammps", "en0.7-th26")
+    assert e is not None and set(e.profiles) == set(dataset.WIDTHS)
     (d / "profiles_w1.csv").write_text("z,nu\n0,0\n")
-    assert dem_dataset.load_entry(tmp_path, "paper", "lammps", "en0.7-th26") is None  # corrupted: not used
+    assert dataset.load_entry(tmp_path, "paper", "lammps", "en0.7-th26") is None  # corrupted: not used
 
 
 def test_the_data_set_table_shows_the_core_every_comparison_uses(tmp_path):
@@ -270,10 +270,10 @@ def test_the_data_set_table_shows_the_core_every_comparison_uses(tmp_path):
     its w = 1 d profile (`harness.dem.agreement.profile_quantities`): flat core values come back,
     h is the last point with ν ≥ half the core value (the flat profile ends below z = 20), and the
     worst relative s.e. is the T core's (0.01 / 0.1)."""
-    from validation import dem_dataset
+    from validation import dataset
 
     _fake_entry(tmp_path, "paper", "en0.7-th26", 0.55, 0.1, 8.0)
-    (row,) = dem_dataset.catalog(tmp_path)["rows"]
+    (row,) = dataset.catalog(tmp_path)["rows"]
     assert row["cg_nu_core"] == pytest.approx(0.55) and row["cg_T_core"] == pytest.approx(0.1)
     assert row["cg_u_core"] == pytest.approx(8.0) and row["cg_h"] == pytest.approx(19.9)
     assert row["cg_max_core_relse"] == pytest.approx(0.1)
@@ -281,11 +281,11 @@ def test_the_data_set_table_shows_the_core_every_comparison_uses(tmp_path):
 
 
 def test_legacy_quick_entries_stay_readable():
-    from validation import dem_dataset
+    from validation import dataset
 
-    e = dem_dataset.load_entry(dem_dataset.RESULTS_DIR, "quick", "yade", "en0.5-th26-base180")
+    e = dataset.load_entry(dataset.RESULTS_DIR, "quick", "yade", "en0.5-th26-base180")
     assert e is not None and e.legacy and e.status["status"] == "ok" and not e.profiles
-    assert ("quick", "yade", "en0.5-th26-base180") in dem_dataset.list_entries()
+    assert ("quick", "yade", "en0.5-th26-base180") in dataset.list_entries()
 
 
 def test_dem_ladder_differences_from_the_paper_level(tmp_path):
@@ -317,7 +317,7 @@ def test_a_level_averaged_again_from_its_own_end_state_costs_both_runs(tmp_path)
     export fills the start's cost in from the committed entry it replaces (matched by end time)."""
     from types import SimpleNamespace
 
-    from validation import dem_dataset, stage_cost
+    from validation import dataset, stage_cost
     from validation.config import ValidateConfig
 
     _fake_entry(tmp_path, "paper", "en0.7-th26", 0.55, 0.10, 8.0, se=0.003, wall=3000.0, steps=10**6)
@@ -325,14 +325,14 @@ def test_a_level_averaged_again_from_its_own_end_state_costs_both_runs(tmp_path)
                         wall_s=300.0)
     again = {"scenario": "en0.7-th26", "engine": "lammps", "fidelity": {"name": "quick"}, "steps": 4 * 10**4,
              "wall_s": 100.0, "start_from": {"scenario": "en0.7-th26", "fidelity": "quick", "t": 400.0}}
-    got = dem_dataset._with_start_cost(again, tmp_path)
+    got = dataset._with_start_cost(again, tmp_path)
     assert (got["chain_steps"], got["chain_wall_s"]) == (14 * 10**4, 400.0)
     assert got["start_from"]["steps"] == 10**5 and "at export" in got["start_from"]["cost_source"]
     # another end time is another run (not the entry's state); another scene is a choice of start, not cost
-    assert "chain_steps" not in dem_dataset._with_start_cost(dict(again, start_from={**again["start_from"], "t": 1.0}),
+    assert "chain_steps" not in dataset._with_start_cost(dict(again, start_from={**again["start_from"], "t": 1.0}),
                                                              tmp_path)
     other = dict(again, start_from={**again["start_from"], "scenario": "en0.6-th26"})
-    assert dem_dataset._with_start_cost(other, tmp_path) == other  # no such entry: unchanged
+    assert dataset._with_start_cost(other, tmp_path) == other  # no such entry: unchanged
     # the ladder and the cost table count the chain; the run's own cost stays in wall_s
     shutil.rmtree(start)
     _fake_entry(tmp_path, "quick", "en0.7-th26", 0.56, 0.12, 7.0, wall=100.0, steps=4 * 10**4,
@@ -466,18 +466,18 @@ def test_a_scenario_variant_with_dem_data_is_drawn_on_its_parent_scene(tmp_path)
     the longest matrix id it extends, and only when its committed entry has profiles."""
     import shutil
 
-    from validation import dem_dataset
+    from validation import dataset
 
     vdir = tmp_path / "variants"
     vdir.mkdir()
-    shutil.copy(dem_dataset.VARIANT_SCENARIOS / "base180.toml", vdir)  # a family: nine variants
+    shutil.copy(dataset.VARIANT_SCENARIOS / "base180.toml", vdir)  # a family: nine variants
     _fake_entry(tmp_path / "results", "paper", "en0.7-th24-base180", 0.57, 0.05, 3.9, real_scene=True)
-    got = dem_dataset.variant_profiles(["en0.7-th2", "en0.7-th24", "en0.7-th24-walls"], "paper", ["yade", "lammps"],
+    got = dataset.variant_profiles(["en0.7-th2", "en0.7-th24", "en0.7-th24-walls"], "paper", ["yade", "lammps"],
                                        tmp_path / "results", vdir)
     assert list(got) == ["en0.7-th24-base180"]  # the other eight variants have no entry
     v = got["en0.7-th24-base180"]
     assert v["parent"] == "en0.7-th24" and v["engine"] == "lammps" and float(v["profile"]["nu"].max()) == 0.57
-    assert dem_dataset.variant_profiles(["en0.7-th24"], "quick", ["lammps"], tmp_path / "results", vdir) == {}
+    assert dataset.variant_profiles(["en0.7-th24"], "quick", ["lammps"], tmp_path / "results", vdir) == {}
 
 
 def test_a_variant_goes_through_the_scene_stages_apart_from_the_paper_scenes(tmp_path, monkeypatch):
@@ -487,14 +487,14 @@ def test_a_variant_goes_through_the_scene_stages_apart_from_the_paper_scenes(tmp
     import shutil
 
     from harness import scenarios as scn
-    from validation import dem_dataset, pipeline
+    from validation import dataset, pipeline
     from validation.cache import Cache
     from validation.config import ValidateConfig
 
     vdir = tmp_path / "variants"
     vdir.mkdir()
-    shutil.copy(dem_dataset.VARIANT_SCENARIOS / "base180.toml", vdir)
-    monkeypatch.setattr(dem_dataset, "VARIANT_SCENARIOS", vdir)
+    shutil.copy(dataset.VARIANT_SCENARIOS / "base180.toml", vdir)
+    monkeypatch.setattr(dataset.variants, "VARIANT_SCENARIOS", vdir)
     root = tmp_path / "results"
     _fake_entry(root, "paper", "en0.7-th24", 0.58, 0.02, 1.0, real_scene=True)
     _fake_entry(root, "paper", "en0.7-th24-base180", 0.57, 0.05, 3.9, real_scene=True)
@@ -537,7 +537,7 @@ def test_a_variant_goes_through_the_scene_stages_apart_from_the_paper_scenes(tmp
     assert row["rel_rms (parent DEM)"] == pytest.approx(theirs["rel_rms"])
     assert (out / "figures" / "profiles_en0.7-th24-base180.png").exists() and "en0.7-th24-base180" in body
     # with no entry, a variant is skipped (never simulated by validate)
-    shutil.rmtree(dem_dataset.entry_dir(root, "paper", "lammps", "en0.7-th24-base180"))
+    shutil.rmtree(dataset.entry_dir(root, "paper", "lammps", "en0.7-th24-base180"))
     assert pipeline._variant_scenes(cache, scenes, cfg, cache_only=False) == {}
 
 
@@ -633,15 +633,15 @@ def test_wall_fit_on_sigma_zz_recovers_mu_w_when_normal_stresses_differ():
 def test_two_windows_of_the_same_flow_are_compared_in_units_of_their_errors(tmp_path):
     """A named set's entry repeating a main entry (same level, engine, scene: another averaging window
     of the same flow) is compared with it quantity by quantity, z = Δ/(se_main² + se_repeat²)^½."""
-    from validation import dem_dataset, stage_compare
+    from validation import dataset, stage_compare
 
     _fake_entry(tmp_path, "paper", "en0.7-th26", 0.55, 0.10, 8.0, se=0.003, t_end=1516.0)
-    _fake_entry(tmp_path / dem_dataset.VARIANTS_DIR / "earlier_window", "paper", "en0.7-th26", 0.56, 0.10, 8.0,
+    _fake_entry(tmp_path / dataset.VARIANTS_DIR / "earlier_window", "paper", "en0.7-th26", 0.56, 0.10, 8.0,
                 se=0.004, t_end=886.0)
-    _fake_entry(tmp_path / dem_dataset.VARIANTS_DIR / "other", "paper", "en0.6-th26", 0.5, 0.1, 8.0)  # no main entry
+    _fake_entry(tmp_path / dataset.VARIANTS_DIR / "other", "paper", "en0.6-th26", 0.5, 0.1, 8.0)  # no main entry
     # a copy of the main entry itself (kept before its run was averaged again) is no repeat
     _fake_entry(tmp_path, "paper", "en0.6-th28", 0.54, 0.15, 9.0, t_end=1000.0)
-    _fake_entry(tmp_path / dem_dataset.VARIANTS_DIR / "earlier_window", "paper", "en0.6-th28", 0.54, 0.15, 9.0,
+    _fake_entry(tmp_path / dataset.VARIANTS_DIR / "earlier_window", "paper", "en0.6-th28", 0.54, 0.15, 9.0,
                 t_end=1000.0)
     rows = stage_compare.window_repeats(tmp_path)["rows"]
     assert {(r["set"], r["scenario"]) for r in rows} == {("earlier_window", "en0.7-th26")}

@@ -179,11 +179,11 @@ def test_an_averaging_window_continues_across_a_stop_from_its_partial_average(tm
     snapshot of the window counted, no averaging restart, and its export combines the chunk with
     the later snapshots."""
     from harness.dem import chunks
-    from validation import dem_dataset
+    from validation import dataset
 
     expr = "TINY.with_(avg_t_min=3.0, avg_t_max=3.0)"
     run_dir, st = _start_and_kill(tmp_path, expr, lambda s: s["phase"] == "average" and s["snapshot_index"] >= 4)
-    assert dem_dataset.reduce_to_chunk(run_dir, upto=st["snapshot_index"], log=lambda m: None) is not None
+    assert dataset.reduce_to_chunk(run_dir, upto=st["snapshot_index"], log=lambda m: None) is not None
     shutil.rmtree(run_dir / "snapshots")  # what a new session has: the bundle, no snapshots
     fid = TINY.with_(avg_t_min=3.0, avg_t_max=3.0)
     res = run_scenario("en0.5-th26", fid, root=str(tmp_path), progress=False)
@@ -194,7 +194,7 @@ def test_an_averaging_window_continues_across_a_stop_from_its_partial_average(tm
     # 3 (d/g)^1/2 of averaging at one snapshot per 0.5: six snapshots, the chunk's and the resumed run's
     assert res.n_snapshots == 6 and res.core["n_snapshots"] == 6
     assert [(c.i0, c.i1) for c in chunks.list_chunks(run_dir)] == [(0, st["snapshot_index"])]
-    prof = dem_dataset.coarse_grain_run(run_dir, False, 60.0)
+    prof = dataset.coarse_grain_run(run_dir, False, 60.0)
     assert prof["w1"].attrs["n_snapshots"] == 6 and "combined from 2" in prof["w1"].attrs["stderr"]
 
 
@@ -378,11 +378,11 @@ def test_a_committed_entry_continues_the_same_trajectory_as_its_run(tmp_path):
     """As the LAMMPS test of the same name: a run started from an exported entry's checkpoint
     is the run started from the original run directory (single-threaded YADE is deterministic
     for the same checkpoint file), row for row of the energy series."""
-    from validation import dem_dataset
+    from validation import dataset
 
     src = run_scenario("en0.5-th26", TINY, root=tmp_path / "a", progress=False)
     assert src.failure is None, src.message
-    entry = dem_dataset.export_run(src.result_dir, tmp_path / "results", log=lambda m: None)
+    entry = dataset.export_run(src.result_dir, tmp_path / "results", log=lambda m: None)
     a = run_scenario("en0.7-th26", TINY, root=tmp_path / "a", progress=False, start_from=("en0.5-th26", TINY.name))
     b = run_scenario("en0.7-th26", TINY, root=tmp_path / "b", progress=False, start_from=str(entry))
     assert a.failure is None and b.failure is None, (a.message, b.message)

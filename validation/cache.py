@@ -5,7 +5,7 @@ Layout: ``<root>/<scenario>/<stage>/`` holds the stage's files and a ``manifest.
 produced the stage) and a SHA-256 of every file. An entry counts only if its manifest parses,
 its key matches and every file's checksum matches — so a run killed mid-stage, a stale entry
 after a code change, and a corrupted file are all recomputed, never reused. The same manifest
-format makes a committed DEM data set entry (`validation.dem_dataset`) verifiable.
+format makes a committed DEM data set entry (`validation.dataset`) verifiable.
 
 The code part of a key is `module_code_hash`: a hash of the modules a stage actually runs (the
 named modules and every in-project module they import, transitively), taken over their syntax

@@ -19,7 +19,7 @@ from typing import Any
 
 from continuum.model import EKTModel
 
-from . import dem_dataset
+from . import dataset
 from . import stage_compare as cmpr
 from .cache import Cache
 from .config import ValidateConfig
@@ -119,7 +119,7 @@ def _variant_scenes(cache: Cache, scenes: dict[str, dict[str, Any]], cfg: Valida
 
     out: dict[str, dict[str, Any]] = {}
     no_runs = {e: {} for e in cfg.engines}
-    for v, parent in dem_dataset.variant_scenarios(list(scenes)):
+    for v, parent in dataset.variant_scenarios(list(scenes)):
         if not any(has_data(cache, v, cfg.for_engine(e)) for e in cfg.engines):
             continue
         if cfg.plan is None:
@@ -200,7 +200,7 @@ def _sweep(ids: list[str] | None, cfg: ValidateConfig, cache_only: bool,
         everything, cfg.results_root, cfg.engines, levels)}, cfg.log).get("runs", [])
     # the sidewall scene variants the same way (reported with the variants, never in the claims)
     results["variant_sidewall_runs"] = guard("variant_sidewall_runs", "all", lambda: {"runs": cmpr.sidewall_runs(
-        [v for v, _ in dem_dataset.variant_scenarios([sc.id for sc in everything])], cfg.results_root, cfg.engines,
+        [v for v, _ in dataset.variant_scenarios([sc.id for sc in everything])], cfg.results_root, cfg.engines,
         levels)}, cfg.log).get("runs", [])
     fitted = {e["wall_fit"]["scenario"] for e in results["scenarios"].values() if e.get("wall_fit")}
     results["wall_fits"] = [e["wall_fit"] for e in results["scenarios"].values() if e.get("wall_fit")] + [
@@ -217,12 +217,12 @@ def _sweep(ids: list[str] | None, cfg: ValidateConfig, cache_only: bool,
         results["cost"] += cost_sweep(cache, case_model, case, cfg, cache_only=not glob)
         from harness.dem.fidelity import ORDER
 
-        laddered = everything + [v for v, _ in dem_dataset.variant_scenarios([sc.id for sc in everything])]
+        laddered = everything + [v for v, _ in dataset.variant_scenarios([sc.id for sc in everything])]
         for e in cfg.engines:
             results["dem_ladder"] += dem_ladder(cache, laddered, ORDER, cfg.for_engine(e))
         results["cost"] += ladder_cost_rows(results["dem_ladder"])
-    results["dem_catalog"] = guard("dem_catalog", "all", lambda: dem_dataset.catalog(cfg.results_root), cfg.log)
-    results["dem_variants"] = guard("dem_variants", "all", lambda: {"variants": dem_dataset.variant_profiles(
+    results["dem_catalog"] = guard("dem_catalog", "all", lambda: dataset.catalog(cfg.results_root), cfg.log)
+    results["dem_variants"] = guard("dem_variants", "all", lambda: {"variants": dataset.variant_profiles(
         [sc.id for sc in everything], cfg.fidelity, cfg.engines, cfg.results_root)}, cfg.log).get("variants", {})
     results["engine_agreement_committed"] = guard("engine_agreement_committed", "all",
                                                   lambda: cmpr.committed_engine_agreement(cfg.results_root), cfg.log)

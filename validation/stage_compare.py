@@ -52,15 +52,15 @@ def committed_engine_agreement(results_root=None) -> dict[str, Any]:
     """`engine_agreement` for every level and scenario of the committed data set with entries
     (and w = 1 profiles) from both engines: {"rows", "cost"}, each row with ``level``, ``scenario``
     and ``window_<engine>`` (each run's averaging window: steady / drifting / open,
-    `dem_dataset.window_drift`) added, and "profiles": {(level, scenario): {engine: w = 1 profile}}."""
-    from . import dem_dataset
+    `dataset.window_drift`) added, and "profiles": {(level, scenario): {engine: w = 1 profile}}."""
+    from . import dataset
 
-    root = dem_dataset.RESULTS_DIR if results_root is None else results_root
+    root = dataset.RESULTS_DIR if results_root is None else results_root
     groups: dict[tuple[str, str], dict[str, Any]] = {}
-    for fid, eng, sid in dem_dataset.list_entries(root):
-        e = dem_dataset.load_entry(root, fid, eng, sid)
+    for fid, eng, sid in dataset.list_entries(root):
+        e = dataset.load_entry(root, fid, eng, sid)
         if e is not None and "w1" in e.profiles:
-            w = dem_dataset.window_drift(e.energy, e.provenance.get("t_end"), e.status.get("t_averaged"), fid)
+            w = dataset.window_drift(e.energy, e.provenance.get("t_end"), e.status.get("t_averaged"), fid)
             groups.setdefault((fid, sid), {})[eng] = {"profile": e.profiles["w1"], **e.status,
                                                       "ranks": e.provenance.get("engine_threads"),
                                                       "segments": e.provenance.get("segments"),
@@ -83,17 +83,17 @@ def window_repeats(results_root=None) -> dict[str, Any]:
     steady flow differ only by noise, so |z| ≤ 3 here tests the block-averaging standard errors
     themselves (too small an estimate shows as large z). {"rows": each row adds ``set``, ``level``,
     ``engine``, ``scenario``, the two windows' ``t_main``/``t_repeat`` ([start, end] (d/g)^½) and verdicts
-    ``window_main``/``window_repeat`` (`dem_dataset.window_drift`); the values are ``main`` and ``repeat``}."""
+    ``window_main``/``window_repeat`` (`dataset.window_drift`); the values are ``main`` and ``repeat``}."""
     from harness.dem import agreement
 
-    from . import dem_dataset
+    from . import dataset
 
-    root = Path(dem_dataset.RESULTS_DIR if results_root is None else results_root)
+    root = Path(dataset.RESULTS_DIR if results_root is None else results_root)
     rows: list[dict[str, Any]] = []
     windows: dict[tuple[str, str, str], dict[str, Any]] = {}  # (level, engine, scenario) -> {key: profile}
-    for set_dir in sorted((root / dem_dataset.VARIANTS_DIR).glob("*")):
-        for fid, eng, sid in dem_dataset.list_entries(set_dir) if set_dir.is_dir() else []:
-            a, b = dem_dataset.load_entry(root, fid, eng, sid), dem_dataset.load_entry(set_dir, fid, eng, sid)
+    for set_dir in sorted((root / dataset.VARIANTS_DIR).glob("*")):
+        for fid, eng, sid in dataset.list_entries(set_dir) if set_dir.is_dir() else []:
+            a, b = dataset.load_entry(root, fid, eng, sid), dataset.load_entry(set_dir, fid, eng, sid)
             if a is None or b is None or "w1" not in a.profiles or "w1" not in b.profiles:
                 continue
             if a.key == b.key:  # the same run's window (a copy kept before it was averaged again): no repeat
@@ -104,7 +104,7 @@ def window_repeats(results_root=None) -> dict[str, Any]:
                 t_end, t_avg = e.provenance.get("t_end"), e.status.get("t_averaged")
                 extra[f"t_{key}"] = (f"[{float(t_end) - float(t_avg):.0f}, {float(t_end):.0f}]"
                                      if t_end is not None and t_avg else None)
-                extra[f"window_{key}"] = dem_dataset.window_drift(e.energy, t_end, t_avg, fid)["avg_window_verdict"]
+                extra[f"window_{key}"] = dataset.window_drift(e.energy, t_end, t_avg, fid)["avg_window_verdict"]
             table = agreement.agreement_table({"main": a.profiles["w1"], "repeat": b.profiles["w1"]})
             rows += [{**extra, **r} for r in with_wandering_errors(table, se_factors(a.path), se_factors(b.path))]
     return {"rows": rows, "spread": window_spread(windows)}
@@ -174,7 +174,7 @@ def window_spread(windows: dict[tuple[str, str, str], dict[str, Any]]) -> list[d
 def provisional_engine_agreement(results_root=None) -> dict[str, Any]:
     """`engine_agreement` rows of each run still averaging in the resume bundle against the
     committed entry of the other engine at the same level and scenario, from the partial averages
-    the run keeps so far (`dem_dataset.partial_profiles`: the same regions and estimators as a
+    the run keeps so far (`dataset.partial_profiles`: the same regions and estimators as a
     finished entry, over fewer snapshots). A run averaging has passed its steady-state test, so the
     pair is steady if the committed entry is. {"rows": each row adds ``level``, ``scenario``, the
     running ``engine_in_progress`` with the ``n_snapshots``, ``t_first``, ``t_last`` its partial
@@ -182,18 +182,18 @@ def provisional_engine_agreement(results_root=None) -> dict[str, Any]:
     {(level, scenario, engine in progress): {engine: w = 1 profile}}}."""
     from harness.dem import agreement
 
-    from . import dem_dataset
+    from . import dataset
 
-    root = dem_dataset.RESULTS_DIR if results_root is None else results_root
-    today = dem_dataset.cg_code()
+    root = dataset.RESULTS_DIR if results_root is None else results_root
+    today = dataset.cg_code()
     rows: list[dict[str, Any]] = []
     profiles: dict[tuple[str, str, str], dict[str, Any]] = {}
-    for eng, sid, fid, run, st in dem_dataset.bundled_runs(root):
+    for eng, sid, fid, run, st in dataset.bundled_runs(root):
         other = "yade" if eng == "lammps" else "lammps"
-        e = dem_dataset.load_entry(root, fid, other, sid)
+        e = dataset.load_entry(root, fid, other, sid)
         if e is None or "w1" not in e.profiles:
             continue
-        prof = dem_dataset.partial_profiles(run, st)
+        prof = dataset.partial_profiles(run, st)
         if prof is None:
             continue
         frames = {eng: prof["w1"], other: e.profiles["w1"]}
@@ -247,14 +247,14 @@ def sidewall_runs(scenarios: list, results_root, engines, levels) -> list[dict[s
     preference; smoke is no physics): status, energy oscillation over the averaging window (or
     the flow after tilting when the run was never averaged), and μ_w (`wall_fit`) where the run
     has profiles. Each record names the level and engine it comes from."""
-    from . import dem_dataset
+    from . import dataset
 
     out = []
     for sc in scenarios:
         if not sc.sidewalls:
             continue
         for lev in (lv for lv in levels if lv != "smoke"):
-            e = next((x for x in (dem_dataset.entry_of(results_root, lev, eng, sc)[0] for eng in engines)
+            e = next((x for x in (dataset.entry_of(results_root, lev, eng, sc)[0] for eng in engines)
                       if x is not None), None)
             if e is None:
                 continue

@@ -4,9 +4,9 @@ Where the profiles come from, in order (units d = ρ_p = g = 1):
 
 1. a run just made or found under ``--dem-root`` (``<root>/<engine>/<scenario>/<fidelity>/``),
    coarse-grained once and cached in the stage cache, keyed by the run's provenance and the CG
-   code (`validation.dem_dataset.entry_key`);
+   code (`validation.dataset.entry_key`);
 2. the committed data set ``validation/results/dem_<fidelity>/<engine>/<scenario>/``
-   (`validation.dem_dataset`), verified by its manifest — no engine is started;
+   (`validation.dataset`), verified by its manifest — no engine is started;
 3. otherwise the scene is "not yet computed": DEM is run only when asked (``--simulate-missing``
    for scenes without data, ``--resimulate``/``--force`` for every selected scene), after
    printing the predicted cost; the runs print their own live progress (phase, t, steps/s, ETA).
@@ -25,7 +25,7 @@ import pandas as pd
 from harness.dem import regions
 from harness.dem.cost import format_seconds
 
-from . import compare, dem_dataset
+from . import compare, dataset
 from .cache import Cache, write_manifest
 from .config import ValidateConfig
 
@@ -123,12 +123,12 @@ def _with_profiles(out: dict[str, Any], profiles: dict[str, pd.DataFrame]) -> di
 
 def committed(sc, cfg: ValidateConfig) -> dict[str, Any] | None:
     """The committed entry of ``sc`` at the sweep's fidelity and engine, as a DEM stage result."""
-    e, why = dem_dataset.entry_of(cfg.results_root, cfg.fidelity, cfg.engine, sc)
+    e, why = dataset.entry_of(cfg.results_root, cfg.fidelity, cfg.engine, sc)
     if e is None:
         return None if why is None else {"status": "not_run", "profile": None, "profiles": {}, "message": why}
     out = {**_from_status(e.status, e.provenance), "source": "committed", "entry": str(e.path),
            "cg_code": e.cg_code, "cached": True}
-    if e.cg_code and e.cg_code != dem_dataset.cg_code():  # profiles stay valid evidence; say which CG made them
+    if e.cg_code and e.cg_code != dataset.cg_code():  # profiles stay valid evidence; say which CG made them
         out["source"] = "committed (coarse-grained by an earlier CG version)"
     if e.legacy or "w1" not in e.profiles:
         out["profile_note"] = ("committed entry without profiles: the flow crystallized, not averaged"
@@ -136,7 +136,7 @@ def committed(sc, cfg: ValidateConfig) -> dict[str, Any] | None:
                                "committed entry without profiles (legacy layout)")
         return _with_profiles(out, {})
     out.update(dem_numbers(e.profiles, float(sc.theta) if hasattr(sc, "theta") else None))
-    plane = e.path / dem_dataset.BASE_PLANE_FILE
+    plane = e.path / dataset.BASE_PLANE_FILE
     if plane.exists():  # glued and trapped spheres of the base plane (`harness.dem.base_plane`)
         out["base_plane"] = json.loads(plane.read_text())
     out["energy_csv"] = str(e.path / "energy.csv") if (e.path / "energy.csv").exists() else None
@@ -148,7 +148,7 @@ def has_data(cache: Cache, sc, cfg: ValidateConfig) -> bool:
     prov = _local_provenance(sc, cfg)
     if prov is not None:
         return True
-    return dem_dataset.entry_of(cfg.results_root, cfg.fidelity, cfg.engine, sc)[0] is not None
+    return dataset.entry_of(cfg.results_root, cfg.fidelity, cfg.engine, sc)[0] is not None
 
 
 def dem_stage(cache: Cache, sc, cfg: ValidateConfig, run: dict[str, Any] | None = None,
@@ -158,28 +158,28 @@ def dem_stage(cache: Cache, sc, cfg: ValidateConfig, run: dict[str, Any] | None 
     prov = _local_provenance(sc, cfg)
     if prov is not None:
         rdir = local_run_dir(sc, cfg)
-        parts, snaps = dem_dataset.window(rdir)
-        cg = dem_dataset.combined_cg_code(parts, bool(snaps))  # partial averages keep the CG that made them
-        key = dem_dataset.entry_key(prov, cg)
+        parts, snaps = dataset.window(rdir)
+        cg = dataset.combined_cg_code(parts, bool(snaps))  # partial averages keep the CG that made them
+        key = dataset.entry_key(prov, cg)
         hit = None if (cfg.force and run is not None) else cache.get(sc.id, stage, key)
         if hit is not None:
-            profiles = dem_dataset.read_profiles(cache.dir(sc.id, stage))
+            profiles = dataset.read_profiles(cache.dir(sc.id, stage))
             return _with_profiles({**hit["payload"], "cached": True}, profiles)
         if not cache_only:
             status = run or json.loads((local_run_dir(sc, cfg) / "status.json").read_text())
             out = {**_from_status(status, prov), "source": "local run", "result_dir": str(rdir), "cg_code": cg}
-            if cg != dem_dataset.cg_code():
+            if cg != dataset.cg_code():
                 out["source"] = "local run (partly coarse-grained by an earlier CG version)"
             profiles = {}
             if out["status"] in ("ok", "not_steady"):
                 eff = prov.get("effective_scenario") or {}
-                profiles = dem_dataset.coarse_grain_run(rdir, bool(sc.sidewalls),
+                profiles = dataset.coarse_grain_run(rdir, bool(sc.sidewalls),
                                                         float(eff.get("lz", getattr(sc, "lz", 60.0))))
                 out.update(dem_numbers(profiles, float(sc.theta)))
             d = cache.dir(sc.id, stage)
             (d / "manifest.json").unlink(missing_ok=True)  # invalidate first, as Cache.put does
             d.mkdir(parents=True, exist_ok=True)
-            names = dem_dataset.write_profiles(d, profiles) if profiles else []
+            names = dataset.write_profiles(d, profiles) if profiles else []
             write_manifest(d, key, out, names)
             return _with_profiles({**out, "cached": False}, profiles)
     if run is not None and run.get("status") in ("skipped", "failed", "not_run", "invalid_input"):

@@ -37,15 +37,15 @@ def register(sub) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from validation import dem_dataset
+    from validation import dataset
 
-    dest = args.dest or dem_dataset.RESULTS_DIR
+    dest = args.dest or dataset.RESULTS_DIR
     log = (lambda m: print(m, file=sys.stderr, flush=True))
     if args.chunk:
         made = []
         for d in args.run_dirs:
             try:
-                c = dem_dataset.reduce_to_chunk(d, args.upto, log=log)
+                c = dataset.reduce_to_chunk(d, args.upto, log=log)
             except ValueError as exc:
                 print(f"harness dem-export --chunk: {exc}", file=sys.stderr)
                 return 2
@@ -55,7 +55,7 @@ def run(args: argparse.Namespace) -> int:
         return 0
     if args.stride < 1:
         raise ValueError(f"--stride must be an integer >= 1; got {args.stride}")
-    written = [str(dem_dataset.export_run(d, dest, log=log, stride=args.stride)) for d in args.run_dirs]
+    written = [str(dataset.export_run(d, dest, log=log, stride=args.stride)) for d in args.run_dirs]
     if args.json:
         print(json.dumps(written, indent=2))
     return 0

@@ -6,7 +6,7 @@ is stopped every three hours; a resume bundle keeps checkpoints, never snapshot 
 each). Before a stop, the snapshots the saved state has written are reduced to one chunk
 ``<run>/avg_chunks/chunk_<i0>_<i1>/`` (snapshot indices ``i0 <= i < i1``): ``slab.json`` (the
 stopping rule's slab statistics, `harness.dem.profiles.slab_stats`), the coarse-grained
-profiles written by `validation.dem_dataset.reduce_to_chunk`, and ``chunk.json`` last (its presence marks the
+profiles written by `validation.dataset.reduce_to_chunk`, and ``chunk.json`` last (its presence marks the
 chunk complete; a chunk is written in a staging folder and moved into place in one rename).
 
 The averaging window is ``[avg_i0, snapshot_index)`` of the run's state. `sources` says what

@@ -36,7 +36,7 @@ START_STATUSES = ("ok", "not_steady")
 
 
 def committed_state(entry: Path, prov: dict, suffix: str) -> dict:
-    """The end state of a committed data-set entry (``validation.dem_dataset``: provenance.json,
+    """The end state of a committed data-set entry (``validation.dataset``: provenance.json,
     ``checkpoint<suffix>`` and manifest.json, no state.json) in the form of a run's state: t,
     checkpoint and the sha256 its manifest records (so a corrupted checkpoint is caught)."""
     ck = Path(entry) / f"checkpoint{suffix}"

@@ -17,7 +17,7 @@ and a state read and written again must be the same file. So `RunState`
 - refuses a file that lacks one of the 21 keys every state has had since ``version`` 1
   (`from_dict` raises ValueError, as for a file that is not JSON);
 - is also a mutable mapping over the keys the file holds, so code that reads a state.json as a
-  plain dict (`harness.dem.chunks`, `validation.dem_dataset`) and the run share their helpers.
+  plain dict (`harness.dem.chunks`, `validation.dataset`) and the run share their helpers.
 
 The typed fields are read as attributes (``st.t``); an optional key not yet recorded reads as
 None. Appending to an optional list goes through ``st.setdefault(key, []).append(...)`` (its

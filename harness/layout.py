@@ -7,8 +7,9 @@ The layout, under `RESULTS_DIR`:
   sit at ``dem_<level>/<scenario>/`` (`legacy_entry_dir`, YADE only);
 - ``variants/<set>/dem_<level>/…``: named sets of entries that answer a side question (an
   earlier averaging window, a continuation path), never a scene's entry (`named_sets`);
-- ``dem_resume/<engine>/<scenario>/<level>/``: runs still going when a session stopped
-  (`RESUME_DIR`, not measurements);
+- ``resume_bundle/<engine>/<scenario>/<level>/``: runs still going when a session stopped
+  (`RESUME_DIR`, not measurements; outside the ``dem_<level>`` namespace, so no glob of the
+  entries can mistake them for one);
 - ``report_<level>[_<engine>]/``: committed reports (written where `harness validate --out` says);
 - the committed continuum maps and fits beside them (`EXISTENCE_DIR`, `BASELINE_PARAMS`, ...).
 
@@ -30,7 +31,7 @@ BENCH_DIR = REPO / "benchmarks" / "results"
 #: Named sets of entries under the results root (``variants/<set>/dem_<level>/…``).
 VARIANTS_DIR = "variants"
 #: Runs in progress when a session stopped (`scripts/dem_resume_bundle`); copies, not measurements.
-RESUME_DIR = "dem_resume"
+RESUME_DIR = "resume_bundle"
 #: The committed existence maps (`validation/bvp_existence.py`, `validation/bvp_vs_fipy.py`).
 EXISTENCE_DIR = RESULTS_DIR
 #: Every verified steady state the BVP's top-down scan finds per case (`validation/bvp_states_map.py`).

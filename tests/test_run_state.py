@@ -2,7 +2,7 @@
 
 The format is a contract: a run started by an earlier version of the harness resumes with this
 one, and a state read and written again is the same file. The committed resume bundle
-(`validation/results/dem_resume/`, read here, never written) holds states written by the code
+(`validation/results/resume_bundle/`, read here, never written) holds states written by the code
 before `RunState` existed. Keys a state does not know are kept (in place), not refused: the
 earlier code carried every key through a resume, so keeping them is what it did, and a state
 written by a newer harness keeps its keys when resumed by this one. A file lacking one of the
@@ -21,7 +21,7 @@ from harness.dem.run import rundir
 from harness.dem.run.state import ALWAYS, OPTIONAL
 
 ROOT = Path(__file__).resolve().parents[1]
-BUNDLE = sorted((ROOT / "validation" / "results" / "dem_resume").glob("*/*/*/state.json"))
+BUNDLE = sorted((ROOT / "validation" / "results" / "resume_bundle").glob("*/*/*/state.json"))
 
 
 def _dump(d: dict) -> str:

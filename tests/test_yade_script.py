@@ -221,7 +221,7 @@ def test_predict_cost_uses_runs_of_a_similar_size_and_the_measured_time_to_stead
     commit("dem_quick/yade/a", 1000, 2e6)
     commit("dem_paper/yade/b", 3600, 5e5, t_steady=300.0)
     commit("dem_paper/yade/c", 3600, 7e5, t_steady=150.0, start_from={"scenario": "b"})
-    commit("dem_resume/yade/b/paper", 3600, 1e9, t_steady=1.0)
+    commit("resume_bundle/yade/b/paper", 3600, 1e9, t_steady=1.0)  # the bundle: not a measurement
     fid = fidelity.get("paper")
     eff = fid.apply(sc_mod.get("en0.7-th26"))
     n = eff.n_flowing + eff.n_base

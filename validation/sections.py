@@ -135,7 +135,7 @@ def dem_data_set(results: dict[str, Any], out_dir: Path) -> tuple[str, str]:
     report.write_table(out_dir, "dem_in_progress", running)
     if running:
         body += ("<h3>Runs in progress</h3><p>Not yet in the data set: runs kept in the resume bundle "
-                 "(<code>validation/results/dem_resume/</code>) when the last work session stopped, from their "
+                 "(<code>validation/results/resume_bundle/</code>) when the last work session stopped, from their "
                  "saved state. <code>kept_as_chunks</code>: snapshots of the averaging window kept as partial "
                  "averages (<code>harness.dem.chunks</code>), so the window continues when the run resumes.</p>"
                  + report.table_html(running, _cols(running, ("level", "engine", "scenario", "phase"))))

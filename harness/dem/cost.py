@@ -36,14 +36,10 @@ def _n_particles(d: dict) -> int:
     return int(d.get("n_flowing", 0)) + int(d.get("n_base", 0))
 
 
-#: The resume bundle (``dem_resume/``) holds copies of runs in progress, not measurements.
-NOT_MEASUREMENTS = (layout.RESUME_DIR,)
-
-
 def _committed(results: Path):
+    # the entries' namespace dem_<level>/ only: the resume bundle (`layout.RESUME_DIR`, copies of
+    # runs in progress, not measurements) lies outside it
     for p in sorted(Path(results).glob("dem_*/**/provenance.json")):
-        if p.relative_to(results).parts[0] in NOT_MEASUREMENTS:
-            continue
         try:
             yield json.loads(p.read_text())
         except (OSError, json.JSONDecodeError):

@@ -1,4 +1,4 @@
-"""The resume bundle (``<results>/dem_resume/<engine>/<scenario>/<level>/``, `harness.layout.RESUME_DIR`):
+"""The resume bundle (``<results>/resume_bundle/<engine>/<scenario>/<level>/``, `harness.layout.RESUME_DIR`):
 runs still going when a work session stopped, as copies to continue from — records, not
 measurements; `in_progress` lists them for the report.
 """

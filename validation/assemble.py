@@ -413,6 +413,7 @@ def build(results: dict[str, Any], out_dir: Path) -> Path:
     else:
         sections.append(("Accuracy against cost", "<p>No cost measurements in this sweep.</p>"))
     sections.append(extra.dem_ladder(results, out_dir))
+    sections.append(extra.harness_overhead(out_dir))
     sections.append(extra.mpi_scaling(out_dir))
     sections.append(extra.stability(out_dir))
 

@@ -24,6 +24,7 @@ REPO = layout.REPO
 STABILITY_JSON = layout.BENCH_DIR / "stability.json"
 BAD_INPUT_DOC = REPO / "docs" / "bad_input.md"
 MPI_SCALING_JSON = layout.BENCH_DIR / "mpi_scaling.json"
+OVERHEAD_JSON = layout.BENCH_DIR / "overhead.json"
 
 
 def _missing(what: str) -> str:
@@ -182,13 +183,48 @@ def _time_to_steady(rows: list[dict[str, Any]], running: list[dict[str, Any]], o
     report.write_table(out_dir, "time_to_steady", table)
     if not table:
         return ""
+    pairs = _continuum_pairs(rows)
+    report.write_table(out_dir, "time_to_steady_pairs", pairs)
+    paired = ("<p>Scene by scene: each run started from the continuum against the same scene's main entry "
+              "(same level and engine, started from a steady neighbour or from rest), the median time of the "
+              "level's runs from rest (<code>rest_runs</code> of them), and whether the continuum start needed "
+              "three times less flow time than the main entry. Table: time_to_steady_pairs.csv.</p>"
+              + report.table_html(pairs, _cols(pairs, ("level", "engine", "scenario")))) if pairs else ""
     return ("<h3>Time to the steady verdict, by start</h3><p>Flow time (d/g)<sup>½</sup> from the tilt (or the "
             "start's time) to the steady-state verdict: from rest (settled, then tilted), from another run's end "
             "state (a neighbouring angle or e_n, or a shorter level), or from a packing of a continuum solution "
             "(<code>harness run --from-continuum ROUTE</code>, <code>harness.dem.continuum_start</code>). "
             "The verdict's test needs a trailing window of the level's length, so no start can pass it sooner "
             "than that. Table: time_to_steady.csv.</p>" + report.table_html(
-                table, ["level", "start", "runs", "median_t_steady", "min", "max", "scenes"]))
+                table, ["level", "start", "runs", "median_t_steady", "min", "max", "scenes"]) + paired)
+
+
+def _continuum_pairs(rows: list[dict[str, Any]]) -> list[dict[str, Any]]:
+    """(continuum start, main entry) of each scene that has both, with the ratio of their times."""
+    main = {(r.get("level"), r.get("engine"), r.get("scenario")): r for r in rows
+            if r.get("set", "main") == "main" and r.get("t_steady") is not None}
+    import statistics
+
+    rest: dict[tuple, list[float]] = {}
+    for r in main.values():
+        if start_kind(r.get("start")) == "rest":
+            rest.setdefault((r.get("level"), r.get("engine")), []).append(float(r["t_steady"]))
+    out = []
+    for r in rows:
+        if start_kind(r.get("start")) != "continuum" or r.get("t_steady") is None:
+            continue
+        m = main.get((r.get("level"), r.get("engine"), r.get("scenario")))
+        if m is None or m is r:
+            continue
+        tc, tm = float(r["t_steady"]), float(m["t_steady"])
+        out.append({"level": r.get("level"), "engine": r.get("engine"), "scenario": r.get("scenario"),
+                    "t_steady_continuum": tc, "t_steady_main": tm, "main_start": start_kind(m.get("start")),
+                    "speed_up": tm / tc if tc > 0 else None,
+                    "t_steady_rest_median": statistics.median(rest[(r.get("level"), r.get("engine"))])
+                    if rest.get((r.get("level"), r.get("engine"))) else None,
+                    "rest_runs": len(rest.get((r.get("level"), r.get("engine")), [])),
+                    "target_3x_met": bool(tc > 0 and tm / tc >= 3.0)})
+    return sorted(out, key=lambda d: (str(d["level"]), str(d["engine"]), str(d["scenario"])))
 
 
 def engine_agreement_committed(results: dict[str, Any], out_dir: Path) -> tuple[str, str]:
@@ -699,6 +735,34 @@ def stability(out_dir: Path, path: Path = STABILITY_JSON, bad_input: Path = BAD_
     return title, ("<p>Hypothesis-sampled parameter sets per route with work budgets: counts by status and reason, "
                    "NaN in ok profiles, tracebacks and hangs (each must be 0). Source: "
                    "benchmarks/results/stability.json.</p>" + report.table_html(rows, _cols(rows, ("route",))) + link)
+
+
+def harness_overhead(out_dir: Path, path: Path = OVERHEAD_JSON) -> tuple[str, str]:
+    """What the harness's segmented run costs against one bare engine process of the same steps
+    (`benchmarks/bench_overhead.py`), per engine and benchmark run, newest last."""
+    title = "What the harness costs: a segmented run against one bare engine process"
+    try:
+        d = json.loads(path.read_text())
+    except (OSError, ValueError):
+        return title, _missing("benchmarks/results/overhead.json (benchmarks/bench_overhead.py)")
+    rows = []
+    for r in d.get("runs") or []:
+        rows.append({"written": r.get("written"), "engine": r.get("engine"), "fidelity": r.get("fidelity"),
+                     "scenario": r.get("scenario"), "segment_t": r.get("segment_t"),
+                     "segments": r.get("segments_per_attempt"), "pairs": len(r.get("pairs") or []),
+                     "median_overhead": r.get("median_overhead"),
+                     "between_segments": r.get("median_between_segments_fraction"),
+                     "snapshot_overhead": r.get("median_snapshot_overhead"), "target": r.get("target"),
+                     "code": r.get("code_note", "")})
+    report.write_table(out_dir, "harness_overhead", rows)
+    return title, ("<p>The same scene and steps run twice side by side, alternating: once as "
+                   "<code>harness run</code> (engine segments from checkpoints, snapshots, steady and layering "
+                   "checks between segments) and once as one engine process from the same checkpoint without "
+                   "snapshots. <code>median_overhead</code>: the harness's wall time over the bare one, minus 1 "
+                   "(median of the pairs); <code>between_segments</code>: the part spent outside the engine; "
+                   "<code>snapshot_overhead</code>: snapshots on against off in one engine process. Wall-clock "
+                   "ratios on a shared 2-core machine; each row is one benchmark run. Source: "
+                   "benchmarks/results/overhead.json.</p>" + report.table_html(rows, _cols(rows, ("written", "engine"))))
 
 
 def mpi_scaling(out_dir: Path, path: Path = MPI_SCALING_JSON) -> tuple[str, str]:

@@ -61,10 +61,11 @@ def _engine(name: str):
     return YadeEngine(threads=1)
 
 
-def harness_attempt(sid: str, entry: Path, engine: str, n_segments: int, root: Path, guard_s: float) -> dict:
+def harness_attempt(sid: str, entry: Path, engine: str, n_segments: int, root: Path, guard_s: float,
+                    level: str = "paper") -> dict:
     """`harness run --from-dir` until its state lists ``n_segments`` segments; then SIGKILL."""
-    run_dir = root / engine / sid / "paper"
-    cmd = HARNESS + ["run", sid, "--fidelity", "paper", "--engine", engine, "--from-dir", str(entry),
+    run_dir = root / engine / sid / level
+    cmd = HARNESS + ["run", sid, "--fidelity", level, "--engine", engine, "--from-dir", str(entry),
                      "--root", str(root), "--quiet"]
     t0 = time.monotonic()
     proc = subprocess.Popen(cmd, cwd=ROOT, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True,
@@ -117,11 +118,16 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--pairs", type=int, default=2)
     ap.add_argument("--segments", type=int, default=3, help="harness segments per attempt (default 3)")
     ap.add_argument("--out", type=Path, default=OUT)
+    ap.add_argument("--fidelity", default="paper", help="level of the committed entry started from (default paper; "
+                    "smoke: the test of this script)")
+    ap.add_argument("--label", default="",
+                    help="what code was measured (e.g. a fix); the file keeps one run per engine and label, so a "
+                    "measurement before a change stays beside the one after it")
     a = ap.parse_args(argv)
     from validation import dataset
 
-    fid = fidelity.get("paper")
-    entry = dataset.entry_dir(dataset.RESULTS_DIR, "paper", a.engine, a.scenario)
+    fid = fidelity.get(a.fidelity)
+    entry = dataset.entry_dir(dataset.RESULTS_DIR, fid.name, a.engine, a.scenario)
     prov = json.loads((entry / "provenance.json").read_text())
     sc = fid.apply(scenarios.get(a.scenario))
     contact = ContactParameters.from_restitution(sc.en, sc.kn, sc.mu, sc.mu_wall)
@@ -142,7 +148,8 @@ def main(argv: list[str] | None = None) -> int:
             for which in order:
                 if which == "harness":
                     root = tmp / f"h{k}"
-                    res["harness"] = harness_attempt(a.scenario, entry, a.engine, a.segments, root, guard_s=4 * 3600)
+                    res["harness"] = harness_attempt(a.scenario, entry, a.engine, a.segments, root, guard_s=4 * 3600,
+                                                    level=fid.name)
                     shutil.rmtree(root, ignore_errors=True)
                     if t_end is None:
                         hh = res["harness"]["t_end"]
@@ -169,7 +176,7 @@ def main(argv: list[str] | None = None) -> int:
                   f"{100 * snap[-1]['overhead']:+.1f} %", flush=True)
     doc = {"benchmark": "harness overhead: segmented harness run vs one bare engine process (side by side)",
            "units": "d = rho_p = g = 1; wall_s in wall-clock seconds",
-           "scenario": a.scenario, "engine": a.engine, "engine_version": eng.version(), "fidelity": "paper",
+           "scenario": a.scenario, "engine": a.engine, "engine_version": eng.version(), "fidelity": fid.name,
            "n_flowing": sc.n_flowing, "segment_t": fid.segment_t, "log_dt": fid.log_dt,
            "snapshot_dt": fid.snapshot_dt, "segments_per_attempt": a.segments, "start": str(entry.relative_to(ROOT)),
            "median_overhead": statistics.median(p["overhead"] for p in pairs),
@@ -178,17 +185,20 @@ def main(argv: list[str] | None = None) -> int:
            "median_between_segments_fraction": statistics.median(p["harness"]["between_segments_fraction"]
                                                                 for p in pairs),
            "median_snapshot_overhead": statistics.median(p["overhead"] for p in snap),
-           "target": 0.05, "pairs": pairs, "snapshot_pairs": snap,
-           "command": f"benchmarks/bench_overhead.py --engine {a.engine} --pairs {a.pairs} --segments {a.segments}",
+           "target": 0.05, "pairs": pairs, "snapshot_pairs": snap, "code_note": a.label,
+           "command": f"benchmarks/bench_overhead.py --engine {a.engine} --fidelity {fid.name} --pairs {a.pairs} "
+                      f"--segments {a.segments}"
+                      + (f" --label '{a.label}'" if a.label else ""),
            "written": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime())}
     out = a.out
-    if out.exists():  # one file, one entry per engine
+    if out.exists():  # one file, one entry per engine and label (a change measured before and after)
         old = json.loads(out.read_text())
-        runs = {r["engine"]: r for r in old.get("runs", [])}
+        runs = {(r["engine"], r.get("code_note", "")): r for r in old.get("runs", [])}
     else:
         runs = {}
-    runs[a.engine] = doc
-    atomic_write_text(out, json.dumps({"runs": [runs[e] for e in sorted(runs)]}, indent=1) + "\n")
+    runs[(a.engine, a.label)] = doc
+    ordered = sorted(runs.values(), key=lambda r: (r["engine"], r.get("written", "")))
+    atomic_write_text(out, json.dumps({"runs": ordered}, indent=1) + "\n")
     print(f"median harness overhead {100 * doc['median_overhead']:+.1f} %, snapshots "
           f"{100 * doc['median_snapshot_overhead']:+.1f} %; wrote {out}")
     return 0

@@ -35,3 +35,24 @@ def test_angles_below_the_continuation_start_are_not_tested_unless_a_decided_cas
 def test_without_the_table_the_row_says_what_to_run(tmp_path):
     r = claims.claim_existence_calibrated({"scenarios": {"x": {}}}, tmp_path)[0]
     assert r["verdict"] == "not tested" and "calibrated_existence" in r["why"]
+
+
+def test_the_calibrated_table_used_the_factors_the_data_set_gives():
+    """The committed theta_max table's calibrated rows carry the k factors that
+    `law_factors_from_dataset` computes from the committed entries today (the value handed from the
+    DEM analyses to the continuum variant is the one the data set implies, not a report's copy)."""
+    import csv
+
+    import pytest
+
+    from harness import layout
+    from validation.stage_calibrated import law_factors_from_dataset
+
+    by_en = law_factors_from_dataset()["by_en"]
+    rows = [r for r in csv.DictReader((layout.RESULTS_DIR / claims.CALIBRATED_EXISTENCE).open())
+            if r["laws"] == "calibrated"]
+    assert rows
+    for r in rows:
+        f = by_en[f"{float(r['en']):g}"]
+        for k in ("k_p", "k_s", "k_gamma", "k_q"):
+            assert float(r[k]) == pytest.approx(f[k], rel=1e-9), (r["top"], r["en"], k)

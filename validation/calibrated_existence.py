@@ -4,8 +4,9 @@ For each top closure (printed, full_pressure) and e_n of the paper, `continuum.c
 (BVP, from 2° above the lowest θ where the committed existence map has a steady state, each solve started
 from its converged neighbour, the bracket bisected to 1/16°) is run on
 the paper's model twice: with the printed constitutive laws, and with the DEM-calibrated factors
-(k_p, k_s, k_gamma, k_q of eqs. 21–24, the paper scenes' dense-core fit of this e_n, read from
-the committed report's ``law_factors.json``; `validation.stage_calibrated.law_factors`). The
+(k_p, k_s, k_gamma, k_q of eqs. 21–24, the paper scenes' dense-core fit of this e_n, computed
+from the committed data set by `validation.stage_calibrated.law_factors_from_dataset`, never read
+from a report's output). The
 difference is how far the DEM-calibrated laws move claim 1a's existence range. The calibrated
 model is a named variant, never the default. Units d = ρ_p = g = 1; θ in degrees.
 
@@ -30,7 +31,6 @@ from continuum.model import EKTModel
 
 CSV = layout.RESULTS_DIR / "existence_calibrated.csv"
 JSON = CSV.with_suffix(".json")
-FACTORS = layout.RESULTS_DIR / "report_paper" / "law_factors.json"
 CLOSURES = ("printed", "full_pressure")
 EN = (0.5, 0.6, 0.7)
 KS = ("k_p", "k_s", "k_gamma", "k_q")
@@ -79,7 +79,10 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--en", default=",".join(str(e) for e in EN))
     ap.add_argument("--force", action="store_true")
     a = ap.parse_args(argv)
-    by_en = json.loads(FACTORS.read_text())["by_en"]
+    from .stage_calibrated import law_factors_from_dataset
+
+    factors = law_factors_from_dataset()
+    by_en = factors["by_en"]
     rows = _load()
     for top in a.closures.split(","):
         for en in (float(x) for x in a.en.split(",")):
@@ -94,7 +97,7 @@ def main(argv: list[str] | None = None) -> int:
                 print(f"{top} e_n={en:g} {laws}: theta_max {r['theta_max']} ({r['limit']}) {r['wall_s']} s", flush=True)
                 ordered = [rows[k] for k in sorted(rows, key=lambda k: (k[0], k[1], k[2] != "printed"))]
                 atomic_write_csv(CSV, ordered, COLUMNS)
-                atomic_write_text(JSON, json.dumps({"rows": ordered, "factors": str(FACTORS.relative_to(layout.REPO)),
+                atomic_write_text(JSON, json.dumps({"rows": ordered, "factors": factors["source"],
                                                     "theta_start": THETA_START, "resolution": RESOLUTION}, indent=1) + "\n")
     return 0
 

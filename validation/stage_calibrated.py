@@ -63,6 +63,29 @@ def law_factors(results: dict[str, Any]) -> dict[str, Any]:
             "(w = 1 d with eq. 17), this sweep", "level": results.get("fidelity")}
 
 
+def law_factors_from_dataset(results_root=None, fidelity: str = "paper", engine: str = "lammps") -> dict[str, Any]:
+    """`law_factors` computed from the committed data set itself (each paper scene's entry through the
+    pointwise tests of `validation.stage_compare.constitutive`), for the scripts that need the
+    factors outside a sweep: never read back from a report's output."""
+    from harness.scenarios import paper_scenes
+
+    from . import stage_compare, stage_dem
+    from .config import ValidateConfig
+
+    cfg = ValidateConfig(fidelity=fidelity, engine=engine,
+                         **({} if results_root is None else {"results_root": results_root}))
+    scen = {}
+    for sid, sc in sorted(paper_scenes().items()):
+        if sc.sidewalls:
+            continue
+        dem = stage_dem.committed(sc, cfg)
+        if dem and dem.get("status") == "ok" and dem.get("profile") is not None:
+            scen[sid] = {"constitutive": stage_compare.constitutive(sc, dem)}
+    return {**law_factors({"scenarios": scen, "fidelity": fidelity}),
+            "source": f"harness.constitutive_tests.fit_factors over the paper scenes' cores (w = 1 d with eq. 17), "
+                      f"committed data set dem_{fidelity}/{engine}"}
+
+
 def _changes(row: dict[str, Any], only: str | None = None) -> dict[str, Any]:
     ks = {name: (float(row[name]) if only in (None, name) else 1.0) for name in FACTOR_OF.values()}
     label = "DEM-calibrated laws" if only is None else f"DEM-calibrated {only} only"

@@ -62,11 +62,11 @@ def _engine(name: str):
 
 
 def harness_attempt(sid: str, entry: Path, engine: str, n_segments: int, root: Path, guard_s: float,
-                    level: str = "paper") -> dict:
+                    level: str = "paper", segment_t: float | None = None) -> dict:
     """`harness run --from-dir` until its state lists ``n_segments`` segments; then SIGKILL."""
     run_dir = root / engine / sid / level
     cmd = HARNESS + ["run", sid, "--fidelity", level, "--engine", engine, "--from-dir", str(entry),
-                     "--root", str(root), "--quiet"]
+                     "--root", str(root), "--quiet"] + ([] if segment_t is None else ["--segment-t", f"{segment_t:g}"])
     t0 = time.monotonic()
     proc = subprocess.Popen(cmd, cwd=ROOT, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True,
                             start_new_session=True)
@@ -120,6 +120,9 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--out", type=Path, default=OUT)
     ap.add_argument("--fidelity", default="paper", help="level of the committed entry started from (default paper; "
                     "smoke: the test of this script)")
+    ap.add_argument("--segment-t", type=float, default=None,
+                    help="segment length in (d/g)^1/2 (default: the level's); shorter segments bound the fixed "
+                    "cost of a segment from above for a slow engine (YADE at paper level: ~10 min per 10 (d/g)^1/2)")
     ap.add_argument("--label", default="",
                     help="what code was measured (e.g. a fix); the file keeps one run per engine and label, so a "
                     "measurement before a change stays beside the one after it")
@@ -134,6 +137,7 @@ def main(argv: list[str] | None = None) -> int:
     eng = _engine(a.engine)
     ck = next(entry.glob("checkpoint*"))
     t_start = float(prov["t_end"])
+    seg_t = float(a.segment_t or fid.segment_t)
     pairs = []
     with tempfile.TemporaryDirectory(prefix="ekt-bench-overhead-") as tmp:
         tmp = Path(tmp)
@@ -149,14 +153,14 @@ def main(argv: list[str] | None = None) -> int:
                 if which == "harness":
                     root = tmp / f"h{k}"
                     res["harness"] = harness_attempt(a.scenario, entry, a.engine, a.segments, root, guard_s=4 * 3600,
-                                                    level=fid.name)
+                                                    level=fid.name, segment_t=seg_t)
                     shutil.rmtree(root, ignore_errors=True)
                     if t_end is None:
                         hh = res["harness"]["t_end"]
                         t_end = hh if hh > t_start else t_start + hh
                 else:
                     if t_end is None:  # the bare run needs the harness's end time: one harness run first
-                        t_end = t_start + a.segments * fid.segment_t
+                        t_end = t_start + a.segments * seg_t
                     res["bare"] = bare(eng, script, ck, sc.theta, t_end, fid.log_dt, tmp / f"b{k}")
                     shutil.rmtree(tmp / f"b{k}", ignore_errors=True)
             h, b = res["harness"], res["bare"]
@@ -169,15 +173,15 @@ def main(argv: list[str] | None = None) -> int:
         # snapshots: one segment of the level's length with and without them, alternating
         snap = []
         for k in range(a.pairs):
-            w = bare(eng, script, ck, sc.theta, t_start + fid.segment_t, fid.log_dt, tmp / f"s{k}", fid.snapshot_dt)
-            n = bare(eng, script, ck, sc.theta, t_start + fid.segment_t, fid.log_dt, tmp / f"n{k}")
+            w = bare(eng, script, ck, sc.theta, t_start + seg_t, fid.log_dt, tmp / f"s{k}", fid.snapshot_dt)
+            n = bare(eng, script, ck, sc.theta, t_start + seg_t, fid.log_dt, tmp / f"n{k}")
             snap.append({"with": w, "without": n, "overhead": (w["wall_s"] / w["steps"]) / (n["wall_s"] / n["steps"]) - 1})
             print(f"snapshots pair {k}: {w['snapshots']} snapshots {w['wall_s']:.1f} s vs none {n['wall_s']:.1f} s: "
                   f"{100 * snap[-1]['overhead']:+.1f} %", flush=True)
     doc = {"benchmark": "harness overhead: segmented harness run vs one bare engine process (side by side)",
            "units": "d = rho_p = g = 1; wall_s in wall-clock seconds",
            "scenario": a.scenario, "engine": a.engine, "engine_version": eng.version(), "fidelity": fid.name,
-           "n_flowing": sc.n_flowing, "segment_t": fid.segment_t, "log_dt": fid.log_dt,
+           "n_flowing": sc.n_flowing, "segment_t": seg_t, "level_segment_t": fid.segment_t, "log_dt": fid.log_dt,
            "snapshot_dt": fid.snapshot_dt, "segments_per_attempt": a.segments, "start": str(entry.relative_to(ROOT)),
            "median_overhead": statistics.median(p["overhead"] for p in pairs),
            # the harness's own time between engine processes (start-up, state, checks), a fraction of its
@@ -185,12 +189,19 @@ def main(argv: list[str] | None = None) -> int:
            "median_between_segments_fraction": statistics.median(p["harness"]["between_segments_fraction"]
                                                                 for p in pairs),
            "median_snapshot_overhead": statistics.median(p["overhead"] for p in snap),
+           # the fixed cost of one segment (harness wall minus the bare run's time for the same steps,
+           # per segment) and the overhead it implies at the level's own segment length
+           "median_fixed_s_per_segment": statistics.median(
+               (p["harness"]["wall_s"] - p["bare"]["wall_s"] * p["harness"]["steps"] / p["bare"]["steps"])
+               / p["harness"]["segments"] for p in pairs),
            "target": 0.05, "pairs": pairs, "snapshot_pairs": snap, "code_note": a.label,
            "command": f"benchmarks/bench_overhead.py --engine {a.engine} --fidelity {fid.name} --pairs {a.pairs} "
-                      f"--segments {a.segments}"
+                      f"--segments {a.segments}" + (f" --segment-t {a.segment_t:g}" if a.segment_t else "")
                       + (f" --label '{a.label}'" if a.label else ""),
            "written": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime())}
     out = a.out
+    bare_s_per_t = statistics.median(p["bare"]["wall_s"] / (a.segments * seg_t) for p in pairs)
+    doc["overhead_at_level_segment_t"] = doc["median_fixed_s_per_segment"] / (bare_s_per_t * fid.segment_t)
     if out.exists():  # one file, one entry per engine and label (a change measured before and after)
         old = json.loads(out.read_text())
         runs = {(r["engine"], r.get("code_note", "")): r for r in old.get("runs", [])}

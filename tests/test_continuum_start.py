@@ -85,3 +85,22 @@ def test_bad_profiles_name_the_field(change, field):
     with pytest.raises(ValueError, match=field):
         packing_from_profile(arrays["z"], arrays["nu"], arrays["u"], arrays["T"], n=100, lx=10.0, ly=10.0,
                              z_b=Z_B, walls=False)
+
+
+def test_a_calibrated_start_solves_the_calibrated_model(tmp_path):
+    """--continuum-laws calibrated: the start is the steady state of the model with the DEM-calibrated
+    factors of the scene's e_n (from the committed data set), recorded in the start's origin; the
+    printed start of the same scene is another state (the calibrated core is denser and slower)."""
+    from harness import scenarios
+    from harness.commands.run import continuum_start
+    from validation.stage_calibrated import law_factors_from_dataset
+
+    sc = scenarios.get("en0.7-th26")
+    cal = continuum_start(sc, "smoke", "bvp", "full_pressure", str(tmp_path), "lammps", laws="calibrated")
+    pri = continuum_start(sc, "smoke", "bvp", "full_pressure", str(tmp_path), "lammps")
+    want = law_factors_from_dataset()["by_en"]["0.7"]
+    assert cal.origin["laws"] == "calibrated" and pri.origin["laws"] == "printed" and "factors" not in pri.origin
+    assert all(cal.origin["factors"][k] == pytest.approx(want[k]) for k in ("k_p", "k_s", "k_gamma", "k_q"))
+    assert cal.path != pri.path and cal.origin["h"] != pytest.approx(pri.origin["h"], rel=1e-6)
+    with pytest.raises(ValueError, match="continuum-laws"):
+        continuum_start(sc, "smoke", "bvp", "full_pressure", str(tmp_path), "lammps", laws="fitted")

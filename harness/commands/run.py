@@ -70,6 +70,10 @@ def register(sub) -> None:
     p.add_argument("--continuum-top", default="full_pressure", metavar="CLOSURE",
                    help="top closure of the --from-continuum solve (default full_pressure, the closure with steady "
                    "states at the paper's scenes; see harness solve --top)")
+    p.add_argument("--continuum-laws", default="printed", choices=("printed", "calibrated"),
+                   help="constitutive laws of the --from-continuum solve: printed (eqs. 21-24, default) or "
+                   "calibrated (the DEM-calibrated factors k_p, k_s, k_gamma, k_q of the scene's e_n, computed "
+                   "from the committed paper data set: a model variant, closer to the DEM's core)")
     p.add_argument("--quiet", action="store_true", help="no progress lines")
     p.add_argument("--json", action="store_true", help="end with the JSON result(s)")
     p.set_defaults(func=run)
@@ -125,7 +129,8 @@ def run(args: argparse.Namespace) -> int:
         elif args.from_engine:
             start = (s.id, args.fidelity)
         elif args.from_continuum:
-            start = continuum_start(s, fidelity, args.from_continuum, args.continuum_top, args.root, args.engine)
+            start = continuum_start(s, fidelity, args.from_continuum, args.continuum_top, args.root, args.engine,
+                                    laws=args.continuum_laws)
         tasks.append(RunTask(s, fidelity, root=args.root, resume=not args.no_resume, timeout_s=args.timeout,
                              start_from=start, progress=not args.quiet and len(scs) == 1 and not args.scheduler,
                              engine=args.engine, ranks=args.ranks,
@@ -163,11 +168,12 @@ def _print_prediction(scs, args) -> None:
               file=sys.stderr)
 
 
-def continuum_start(sc, fidelity, route: str, top: str, root: str, engine: str):
+def continuum_start(sc, fidelity, route: str, top: str, root: str, engine: str, laws: str = "printed"):
     """A `harness.dem.run.StateStart` from the steady continuum solution of ``route`` (top
-    closure ``top``) for ``sc`` at ``fidelity``, its state written under
-    ``<root>/continuum_starts/``; a ValueError (exit 2, the message naming why) when the route
-    has no steady state there."""
+    closure ``top``; ``laws`` "printed" or "calibrated", the factors of the scene's e_n from the
+    committed data set, `validation.stage_calibrated.law_factors_from_dataset`) for ``sc`` at
+    ``fidelity``, its state written under ``<root>/continuum_starts/``; a ValueError (exit 2, the
+    message naming why) when the route has no steady state there."""
     import time
 
     from continuum import boundary, routes
@@ -177,17 +183,32 @@ def continuum_start(sc, fidelity, route: str, top: str, root: str, engine: str):
     if top not in boundary.TOP_CLOSURES or top == "measured":
         raise ValueError(f"--continuum-top must be one of {sorted(set(boundary.TOP_CLOSURES) - {'measured'})}; "
                          f"got {top!r}")
+    if laws not in ("printed", "calibrated"):
+        raise ValueError(f"--continuum-laws must be printed or calibrated; got {laws!r}")
     fid = fid_mod.get(fidelity)
     eff = fid.apply(sc)
+    model = eff.model(top=top)
+    factors: dict = {}
+    if laws == "calibrated":
+        from validation.stage_calibrated import FACTOR_OF, law_factors_from_dataset
+
+        row = law_factors_from_dataset()["by_en"].get(f"{float(sc.en):g}")
+        if row is None:
+            raise ValueError(f"--continuum-laws calibrated: the committed paper data set has no calibrated factors "
+                             f"for e_n = {sc.en:g} (they exist for the paper's e_n 0.5, 0.6, 0.7)")
+        factors = {k: float(row[k]) for k in FACTOR_OF.values()}
+        model = model.with_(**factors)
     t0 = time.perf_counter()
-    res = routes.solve(route, eff.model(top=top))
+    res = routes.solve(route, model)
     if not res.ok:
         raise ValueError(f"--from-continuum {route}: no steady continuum state to start from for {sc.id} at "
-                         f"{fid.name} with --continuum-top {top} ({res.status}: {res.message})")
+                         f"{fid.name} with --continuum-top {top}, {laws} laws ({res.status}: {res.message})")
     wall = time.perf_counter() - t0
-    path = Path(root) / "continuum_starts" / engine / sc.id / f"{fid.name}-{route}-{top}.npz"
+    tag = "" if laws == "printed" else f"-{laws}"
+    path = Path(root) / "continuum_starts" / engine / sc.id / f"{fid.name}-{route}-{top}{tag}.npz"
     info = write_start_state(eff, res.profile, path)
     prof = res.profile
-    origin = {"continuum": route, "top": top, "h": float(prof["z"][-1]), "nu_max": float(max(prof["nu"])),
+    origin = {"continuum": route, "top": top, "laws": laws, **({"factors": factors} if factors else {}),
+              "h": float(prof["z"][-1]), "nu_max": float(max(prof["nu"])),
               "solve_wall_s": wall, "steps": 0, "wall_s": wall, **info}
     return StateStart(str(path.resolve()), origin)

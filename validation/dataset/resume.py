@@ -58,5 +58,6 @@ def _start_label(src: dict, engine: str) -> str:
     if not src:
         return "rest"
     if src.get("continuum"):
-        return f"continuum {src['continuum']} ({src.get('top')} top, h = {float(src.get('h') or 0):.1f})"
+        laws = "" if src.get("laws", "printed") == "printed" else f", {src['laws']} laws"
+        return f"continuum {src['continuum']} ({src.get('top')} top{laws}, h = {float(src.get('h') or 0):.1f})"
     return f"{src.get('engine', engine)} {src.get('scenario')}/{src.get('fidelity')} at t = {float(src.get('t', 0)):.0f}"

@@ -378,6 +378,23 @@ def test_claim_dem_boundaries_core():
     assert claims.claim_dem_boundaries_core(r)["verdict"] == "not reproduced"
 
 
+def test_claim_dem_boundaries_core_with_calibrated_laws():
+    """B2[calibrated]: B2's criterion on the calibrated solves with DEM boundaries, the printed laws'
+    best beside it in the evidence; B2's own verdict reads only the printed solves."""
+    r = _with_errors(0.05, 0.2)
+    s = r["scenarios"]["x"]
+    assert claims.claim_dem_boundaries_core_calibrated(r)["verdict"] == "not tested"
+    s["dem_bc_routes"] = {"bvp (DEM top)": {"status": "ok"}}
+    s["dem_bc_errors"] = {"bvp (DEM top)": s["errors"]["mu_i"]}  # printed: 20 % off in the core
+    name = "bvp (calibrated, DEM top+base)"
+    s["calibrated"] = {"routes": {name: {"status": "ok"}}, "errors": {name: s["errors"]["bvp"]}}  # 5 %
+    row = claims.claim_dem_boundaries_core_calibrated(r)
+    assert row["verdict"] == "reproduced" and "printed laws 0.200" in row["evidence"] and "0.050" in row["evidence"]
+    assert claims.claim_dem_boundaries_core(r)["verdict"] == "not reproduced"  # the default is untouched
+    s["calibrated"]["routes"][name]["status"] = "no_steady_state"  # not a solution: no evidence
+    assert claims.claim_dem_boundaries_core_calibrated(r)["verdict"] == "not tested"
+
+
 def test_report_sections_say_not_yet_computed_without_inputs(tmp_path):
     from validation import sections
 

@@ -390,6 +390,43 @@ def claim_dem_boundaries_core(results: Results) -> dict[str, str]:
 
 
 
+def claim_dem_boundaries_core_calibrated(results: Results) -> dict[str, str]:
+    """Claim B2 with the DEM-calibrated laws (a named variant beside B2, never its verdict): the
+    same criterion on the calibrated solves with DEM boundary values, with the printed laws' best
+    per scene beside it, so a reader sees how far the laws move B2."""
+    claim = ("With DEM's own boundary values (measured top and base), EKT reproduces the DEM core — with the "
+             "DEM-calibrated laws")
+    if _pipeline_level(results):
+        return _pipeline_row("B2[calibrated]", claim, results)
+    ev, checks = [], []
+    for sid, s, d in _dem_profiles(results):
+        cal = s.get("calibrated") or {}
+        errs, routes = cal.get("errors") or {}, cal.get("routes") or {}
+        best = None
+        for name, e in errs.items():
+            if "DEM " not in name or (routes.get(name) or {}).get("status") != "ok":
+                continue
+            v = _rel(e, "core", ("nu", "T", "u"))
+            if math.isfinite(v) and (best is None or v < best[1]):
+                best = (name, v)
+        printed = None
+        for name, e in (s.get("dem_bc_errors") or {}).items():
+            if "(DEM " in name and ((s.get("dem_bc_routes") or {}).get(name) or {}).get("status") == "ok":
+                v = _rel(e, "core", ("nu", "T", "u"))
+                if math.isfinite(v) and (printed is None or v < printed):
+                    printed = v
+        if best:
+            was = f" (printed laws {printed:.3f})" if printed is not None else " (printed laws: no steady state)"
+            ev.append(f"{sid}: {best[0]} core rel. RMS {best[1]:.3f}{was}")
+            checks.append(best[1] < CORE_TOL)
+    if not checks:
+        return _row("B2[calibrated]", claim, "no calibrated solution with DEM-measured boundaries", "not tested",
+                    "needs a steady calibrated BVP or FiPy solution with the measured top or base")
+    return _row("B2[calibrated]", claim, "; ".join(ev), "reproduced" if all(checks) else "not reproduced",
+                f"as B2: mean relative RMS of ν, T, u in the core below {CORE_TOL:.0%} for the best calibrated "
+                "variant with DEM boundaries per scene")
+
+
 #: Tolerance of the constitutive rows: a law "holds in the DEM core" when its fitted factor is
 #: within 10 % of 1 for every e_n (the level of EKT–DEM agreement the paper's figures show, as
 #: `CORE_TOL`; the factors' own errors are 1–5 %).
@@ -553,7 +590,8 @@ CLAIMS: tuple[Callable[[Results], "dict[str, str] | list[dict[str, str]]"], ...]
     claim_existence_full, claim_existence_algebraic, claim_measured_base, claim_dem_layers,
     claim_scale_dependency, claim_wall_friction, claim_dem_range, claim_sidewall_oscillation,
     claim_ekt_beats_baselines,
-    claim_dem_boundaries_core, claim_existence_per_closure, claim_existence_calibrated, claim_constitutive_laws,
+    claim_dem_boundaries_core, claim_dem_boundaries_core_calibrated, claim_existence_per_closure,
+    claim_existence_calibrated, claim_constitutive_laws,
 )
 
 
@@ -660,6 +698,7 @@ CLAIM_IDS = {claim_existence_full: "1a", claim_existence_algebraic: "1b", claim_
              claim_dem_layers: "3", claim_scale_dependency: "4", claim_wall_friction: "5", claim_dem_range: "6",
              claim_sidewall_oscillation: "6b", claim_ekt_beats_baselines: "B1", claim_dem_boundaries_core: "B2",
              claim_existence_per_closure: "1a[per closure]", claim_existence_calibrated: "1a[calibrated]",
+             claim_dem_boundaries_core_calibrated: "B2[calibrated]",
              claim_constitutive_laws: "L"}
 
 

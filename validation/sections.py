@@ -753,7 +753,7 @@ def harness_overhead(out_dir: Path, path: Path = OVERHEAD_JSON) -> tuple[str, st
                      "median_overhead": r.get("median_overhead"),
                      "between_segments": r.get("median_between_segments_fraction"),
                      "snapshot_overhead": r.get("median_snapshot_overhead"), "target": r.get("target"),
-                     "code": r.get("code_note", "")})
+                     "code": r.get("code_note", ""), "conditions": r.get("conditions", "")})
     report.write_table(out_dir, "harness_overhead", rows)
     return title, ("<p>The same scene and steps run twice side by side, alternating: once as "
                    "<code>harness run</code> (engine segments from checkpoints, snapshots, steady and layering "

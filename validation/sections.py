@@ -218,13 +218,13 @@ def _continuum_pairs(rows: list[dict[str, Any]]) -> list[dict[str, Any]]:
             continue
         tc, tm = float(r["t_steady"]), float(m["t_steady"])
         out.append({"level": r.get("level"), "engine": r.get("engine"), "scenario": r.get("scenario"),
-                    "t_steady_continuum": tc, "t_steady_main": tm, "main_start": start_kind(m.get("start")),
+                    "set": r.get("set"), "start": r.get("start"), "t_steady_continuum": tc, "t_steady_main": tm, "main_start": start_kind(m.get("start")),
                     "speed_up": tm / tc if tc > 0 else None,
                     "t_steady_rest_median": statistics.median(rest[(r.get("level"), r.get("engine"))])
                     if rest.get((r.get("level"), r.get("engine"))) else None,
                     "rest_runs": len(rest.get((r.get("level"), r.get("engine")), [])),
                     "target_3x_met": bool(tc > 0 and tm / tc >= 3.0)})
-    return sorted(out, key=lambda d: (str(d["level"]), str(d["engine"]), str(d["scenario"])))
+    return sorted(out, key=lambda d: (str(d["level"]), str(d["engine"]), str(d["scenario"]), str(d["set"])))
 
 
 def engine_agreement_committed(results: dict[str, Any], out_dir: Path) -> tuple[str, str]:

@@ -281,6 +281,25 @@ def test_a_segment_killed_mid_way_is_a_crash_not_a_start_up_failure(tmp_path):
     assert _calls(tmp_path) == 1  # not retried
 
 
+def test_a_segment_killed_after_one_progress_line_is_a_crash(tmp_path):
+    """Killed after its first progress line (YADE prints one only after ``progress_s`` of wall time,
+    so a kill a few seconds in leaves exactly one): a positive rate on that line means it had made
+    steps, so the segment crashed; it is not a start-up failure to retry. A lone setup print
+    (sps = 0) is not evidence of a step."""
+    from harness.dem.run import run_scenario
+    from harness.dem.lammps import LammpsEngine
+
+    exe = _wrapper(tmp_path, "echo 'EKT-PROGRESS t=11.7 iter=25484 sps=2475.4 KE=63.6 h=16.3 u=0.67'\nkill -9 $$")
+    r = run_scenario("en0.5-th26", TINY, root=tmp_path / "runs", engine=LammpsEngine(executable=exe), progress=False)
+    assert r.status == "failed" and r.failure == "crash", r.message
+    assert _calls(tmp_path) == 1  # not retried
+    setup_only = tmp_path / "setup_only"
+    setup_only.mkdir()
+    exe = _wrapper(setup_only, "echo 'EKT-PROGRESS t=0 iter=0 sps=0 KE=5 h=9 u=1'\nkill -9 $$")
+    r = run_scenario("en0.5-th26", TINY, root=setup_only / "runs", engine=LammpsEngine(executable=exe), progress=False)
+    assert r.failure == "startup", r.message
+
+
 def test_an_input_error_is_not_retried_and_its_error_line_is_shown(tmp_path):
     from harness.dem.run import run_scenario
     from harness.dem.lammps import LammpsEngine

@@ -149,16 +149,29 @@ def segment_output(path: Path, offset: int) -> list[str]:
 
 
 def progressed(lines: list[str]) -> bool:
-    """Did a segment advance, by its own progress lines (``EKT-PROGRESS … iter=N``, printed while
-    it runs, unlike a buffered energy file): two different step counts.
+    """Did a segment advance, by its own progress lines (``EKT-PROGRESS … iter=N sps=R``, printed
+    while it runs, unlike a buffered energy file): two different step counts, or one line with a
+    positive rate. Both engines' rate counts the steps of this segment only (YADE: steps since the
+    segment started per wall second, printed after its first ``progress_s``; LAMMPS: ``elapsed``
+    steps of this run per CPU second, 0 at the setup print), so sps > 0 means it made steps.
 
     >>> progressed(["EKT-PROGRESS t=10.9 iter=100 sps=1 KE=1 h=1 u=1", "EKT-PROGRESS t=12.8 iter=900 sps=1 KE=1 h=1 u=1"])
     True
-    >>> progressed(["EKT-PROGRESS t=10.9 iter=100 sps=1 KE=1 h=1 u=1", "Segmentation fault"])
+    >>> progressed(["EKT-PROGRESS t=11.7 iter=25484 sps=2475.4 KE=63.6 h=16.3 u=0.67", "Killed"])  # one line, killed
+    True
+    >>> progressed(["EKT-PROGRESS t=10.9 iter=100 sps=0 KE=1 h=1 u=1", "Segmentation fault"])  # the setup print only
     False
     """
-    iters = {m.group(2) for m in (PROGRESS.search(ln) for ln in lines) if m}
-    return len(iters) > 1
+    found = [m for m in (PROGRESS.search(ln) for ln in lines) if m]
+    if len({m.group(2) for m in found}) > 1:
+        return True
+    for m in found:
+        try:
+            if float(m.group(3)) > 0:
+                return True
+        except ValueError:  # "nan" or a rate LAMMPS could not form: no evidence either way
+            continue
+    return False
 
 
 def exit_text(rc: int) -> str:

@@ -49,10 +49,14 @@ def test_the_calibrated_table_used_the_factors_the_data_set_gives():
     from validation.stage_calibrated import law_factors_from_dataset
 
     by_en = law_factors_from_dataset()["by_en"]
-    rows = [r for r in csv.DictReader((layout.RESULTS_DIR / claims.CALIBRATED_EXISTENCE).open())
-            if r["laws"] == "calibrated"]
+    table = list(csv.DictReader((layout.RESULTS_DIR / claims.CALIBRATED_EXISTENCE).open()))
+    rows = [r for r in table if r["laws"] == "calibrated"]
     assert rows
     for r in rows:
         f = by_en[f"{float(r['en']):g}"]
         for k in ("k_p", "k_s", "k_gamma", "k_q"):
             assert float(r[k]) == pytest.approx(f[k], rel=1e-9), (r["top"], r["en"], k)
+    for r in (r for r in table if r["laws"].startswith("calibrated_")):  # one law at a time
+        only, f = r["laws"][len("calibrated_"):], by_en[f"{float(r['en']):g}"]
+        for k in ("k_p", "k_s", "k_gamma", "k_q"):
+            assert float(r[k]) == pytest.approx(f[k] if k == only else 1.0, rel=1e-9), (r["laws"], r["en"], k)

@@ -61,8 +61,29 @@ def start_theta(top: str, en: float) -> float:
     return min(ok) + 2.0 if ok else THETA_START
 
 
+#: The law sets of the table: the printed laws, all four calibrated, and one law calibrated at a
+#: time (``calibrated_k_p`` …: that factor, the others 1), which splits the move of θ_max by law.
+LAWS = ("printed", "calibrated", *(f"calibrated_{k}" for k in KS))
+
+
+def factors_of(laws: str, factors: dict[str, float]) -> dict[str, float]:
+    """The k factors of a law set of `LAWS`.
+
+    >>> factors_of("calibrated_k_s", {"k_p": 1.4, "k_s": 1.7, "k_gamma": 1.0, "k_q": 6.7})
+    {'k_p': 1.0, 'k_s': 1.7, 'k_gamma': 1.0, 'k_q': 1.0}
+    """
+    if laws not in LAWS:
+        raise ValueError(f"laws must be one of {list(LAWS)}; got {laws!r}")
+    if laws == "printed":
+        return {k: 1.0 for k in KS}
+    if laws == "calibrated":
+        return {k: float(factors[k]) for k in KS}
+    only = laws[len("calibrated_"):]
+    return {k: (float(factors[k]) if k == only else 1.0) for k in KS}
+
+
 def one(top: str, en: float, laws: str, factors: dict[str, float]) -> dict:
-    ks = {k: float(factors[k]) for k in KS} if laws == "calibrated" else {k: 1.0 for k in KS}
+    ks = factors_of(laws, factors)
     th0 = start_theta(top, en)
     model = EKTModel(en=en, theta_deg=th0, top=top, **ks)
     t0 = time.perf_counter()
@@ -77,6 +98,8 @@ def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--closures", default=",".join(CLOSURES))
     ap.add_argument("--en", default=",".join(str(e) for e in EN))
+    ap.add_argument("--laws", default="printed,calibrated",
+                    help=f"comma-separated law sets of {','.join(LAWS)} (default printed,calibrated)")
     ap.add_argument("--force", action="store_true")
     a = ap.parse_args(argv)
     from .stage_calibrated import law_factors_from_dataset
@@ -86,16 +109,16 @@ def main(argv: list[str] | None = None) -> int:
     rows = _load()
     for top in a.closures.split(","):
         for en in (float(x) for x in a.en.split(",")):
-            for laws in ("printed", "calibrated"):
+            for laws in a.laws.split(","):
                 key = (top, en, laws)
                 if key in rows and not a.force:
                     continue
-                if laws == "calibrated" and f"{en:g}" not in by_en:
+                if laws != "printed" and f"{en:g}" not in by_en:
                     continue
                 r = one(top, en, laws, by_en.get(f"{en:g}", {}))
                 rows[key] = r
                 print(f"{top} e_n={en:g} {laws}: theta_max {r['theta_max']} ({r['limit']}) {r['wall_s']} s", flush=True)
-                ordered = [rows[k] for k in sorted(rows, key=lambda k: (k[0], k[1], k[2] != "printed"))]
+                ordered = [rows[k] for k in sorted(rows, key=lambda k: (k[0], k[1], LAWS.index(k[2])))]
                 atomic_write_csv(CSV, ordered, COLUMNS)
                 atomic_write_text(JSON, json.dumps({"rows": ordered, "factors": factors["source"],
                                                     "theta_start": THETA_START, "resolution": RESOLUTION}, indent=1) + "\n")

@@ -699,6 +699,12 @@ def calibrated_existence(out_dir: Path, path: Path = layout.RESULTS_DIR / "exist
             f"table). Printed → calibrated: {html.escape(moved)}. A change here is how far the DEM-calibrated "
             "laws move claim 1a's existence range; <code>limit</code> says what ends the branch. Source: "
             f"{html.escape(path.name)}.</p>")
+    single = "; ".join(f"{top}, e_n = {en:g}: " + ", ".join(f"{k[len('calibrated_'):]} only {_deg(v)}"
+                                                         for k, v in sorted(d.items()) if k.startswith("calibrated_"))
+                       for (top, en), d in sorted(pairs.items()) if any(k.startswith("calibrated_") for k in d))
+    if single:
+        lead += ("<p>One law calibrated at a time (the others printed), to see which law moves θ_max: "
+                 f"{html.escape(single)}.</p>")
     cols = ["top", "en", "laws", "theta_start", "theta_max", "limit", "k_p", "k_s", "k_gamma", "k_q", "solves", "wall_s"]
     return title, lead + report.table_html(rows, cols)
 

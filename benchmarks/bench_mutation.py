@@ -41,6 +41,7 @@ GROUPS = {
     "continuum/constitutive.py": ["tests/test_constitutive_oracle.py", "tests/test_constitutive.py",
                                   "tests/test_constitutive_mutants.py"],
     "continuum/boundary.py": ["tests/test_richman_oracle.py", "tests/test_boundary.py", "tests/test_boundary_mutants.py"],
+    "continuum/top_closures.py": ["tests/test_boundary.py", "tests/test_boundary_mutants.py", "tests/test_cli_foundation.py"],
     "continuum/algebraic.py": ["tests/test_algebraic.py", "tests/test_algebraic_mutants.py"],
     "harness/cg/fields.py": ["tests/test_coarse_grain.py", "tests/test_boundary_values.py", "tests/test_fields_mutants.py"],
     "harness/energy_budget.py": ["tests/test_energy_budget.py", "tests/test_energy_budget_mutants.py"],

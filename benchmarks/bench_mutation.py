@@ -57,6 +57,12 @@ _NAN = "float('NAN') is float('nan'): the same value"
 _EINSUM = "einsum accepts upper-case subscripts: the same contraction"
 _ERRSTATE = "no invalid operation on finite (non-overflowing) sums: NaN operands set no flag"
 _XY = "the xy component feeds only sk_xy, which no output field reads"
+_MOMF64 = ("the moments are float64 arrays (kernel sums, or their time means and block means): asarray without "
+           "a dtype keeps them float64")
+_RHO1D = ("rho_ is the first row of the stacked moments, one value per grid node (1-D): the maximum over axis -1 "
+          "and over all axes is the same number, and a kept length-1 axis broadcasts like the scalar")
+_RATIODIV = ("every divisor is rho, NaN where <= EMPTY max(rho) and > 0 elsewhere (max = 0 makes every node NaN): "
+             "no division by zero, and NaN operands set no FP flags")
 _TAU = ("unreachable branch: tau = n se^2/var0 x dt with var0 > 0 (or 1 sample when var0 = 0) and dt > 0; "
         "tau = 0 would need a blocking level whose block means are all exactly equal while the "
         "detrended series is not constant, which least-squares residuals never give")
@@ -105,6 +111,21 @@ ACCEPTED_EQUIVALENT: dict[str, dict[str, tuple[str, str]]] = {
             "model.nu_c - 1e-6, 2001)", "as mutmut_49: the maximum is the first sample, whatever the count"),
     },
     "harness/cg/fields.py": {
+        "harness.cg.fields.x__final_fields__mutmut_3": ('np.errstate(divide=None, invalid="ignore")', "the block divides only by 3.0: no division by zero"),
+        "harness.cg.fields.x__final_fields__mutmut_4": ('np.errstate(divide="ignore", invalid=None)', _ERRSTATE),
+        "harness.cg.fields.x__final_fields__mutmut_5": ('np.errstate(invalid="ignore")', "as mutmut_3"),
+        "harness.cg.fields.x__final_fields__mutmut_6": ('np.errstate(divide="ignore", )', _ERRSTATE),
+        "harness.cg.fields.x_ratio_fields__mutmut_3": ("np.asarray(m, None)", _MOMF64),
+        "harness.cg.fields.x_ratio_fields__mutmut_5": ("np.asarray(m, )", _MOMF64),
+        "harness.cg.fields.x_ratio_fields__mutmut_14": ("rho_ >= EMPTY * np.max", "differs only at a node whose mean density is exactly 1e-10 of the maximum, a measure-zero coincidence (cf. the margins of steady.py)"),
+        "harness.cg.fields.x_ratio_fields__mutmut_17": ("np.max(rho_, axis=None, keepdims=True)", _RHO1D),
+        "harness.cg.fields.x_ratio_fields__mutmut_20": ("np.max(rho_, keepdims=True)", _RHO1D),
+        "harness.cg.fields.x_ratio_fields__mutmut_21": ("np.max(rho_, axis=-1, )", _RHO1D),
+        "harness.cg.fields.x_ratio_fields__mutmut_24": ("np.max(rho_, axis=-1, keepdims=False)", _RHO1D),
+        "harness.cg.fields.x_ratio_fields__mutmut_25": ('np.errstate(divide=None, invalid="ignore")', _RATIODIV),
+        "harness.cg.fields.x_ratio_fields__mutmut_26": ('np.errstate(divide="ignore", invalid=None)', _ERRSTATE),
+        "harness.cg.fields.x_ratio_fields__mutmut_27": ('np.errstate(invalid="ignore")', _RATIODIV),
+        "harness.cg.fields.x_ratio_fields__mutmut_28": ('np.errstate(divide="ignore", )', _ERRSTATE),
         "harness.cg.fields.x__contact_terms__mutmut_5": ("jj = np.where(None, 0, j)", "wall rows get jj = -1 (a valid index, N >= 1); fj still uses `wall`, and jj of a wall row is never read: wall rows are never in `a` or `bnd2`"),
         "harness.cg.fields.x__contact_terms__mutmut_56": ('np.einsum("IJ,IJ->I"', _EINSUM),
         "harness.cg.fields.x__contact_terms__mutmut_89": ('np.einsum("IJ,IJ->I", Fb, ub)', _EINSUM),

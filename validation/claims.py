@@ -364,20 +364,26 @@ def claim_ekt_beats_baselines(results: Results) -> dict[str, str]:
 CORE_TOL = 0.10
 
 
+def _best_dem_boundary(errs: Mapping[str, Any], routes: Mapping[str, Any], marker: str) -> tuple[str, float] | None:
+    """(name, core mean relative RMS of ν, T, u) of the steady solve with DEM boundary values
+    (``marker`` in its name) that fits the DEM core best, or None."""
+    best = None
+    for name, e in errs.items():
+        if marker not in name or (routes.get(name) or {}).get("status") != "ok":
+            continue
+        v = _rel(e, "core", ("nu", "T", "u"))
+        if math.isfinite(v) and (best is None or v < best[1]):
+            best = (name, v)
+    return best
+
+
 def claim_dem_boundaries_core(results: Results) -> dict[str, str]:
     claim = "With DEM's own boundary values (measured top and base), EKT reproduces the DEM core."
     if _pipeline_level(results):
         return _pipeline_row("B2", claim, results)
     ev, checks = [], []
     for sid, s, d in _dem_profiles(results):
-        errs, routes = s.get("dem_bc_errors") or {}, s.get("dem_bc_routes") or {}
-        best = None
-        for name, e in errs.items():
-            if "(DEM " not in name or (routes.get(name) or {}).get("status") != "ok":
-                continue
-            v = _rel(e, "core", ("nu", "T", "u"))
-            if math.isfinite(v) and (best is None or v < best[1]):
-                best = (name, v)
+        best = _best_dem_boundary(s.get("dem_bc_errors") or {}, s.get("dem_bc_routes") or {}, "(DEM ")
         if best:
             ev.append(f"{sid}: {best[0]} core rel. RMS {best[1]:.3f}")
             checks.append(best[1] < CORE_TOL)
@@ -401,22 +407,10 @@ def claim_dem_boundaries_core_calibrated(results: Results) -> dict[str, str]:
     ev, checks = [], []
     for sid, s, d in _dem_profiles(results):
         cal = s.get("calibrated") or {}
-        errs, routes = cal.get("errors") or {}, cal.get("routes") or {}
-        best = None
-        for name, e in errs.items():
-            if "DEM " not in name or (routes.get(name) or {}).get("status") != "ok":
-                continue
-            v = _rel(e, "core", ("nu", "T", "u"))
-            if math.isfinite(v) and (best is None or v < best[1]):
-                best = (name, v)
-        printed = None
-        for name, e in (s.get("dem_bc_errors") or {}).items():
-            if "(DEM " in name and ((s.get("dem_bc_routes") or {}).get(name) or {}).get("status") == "ok":
-                v = _rel(e, "core", ("nu", "T", "u"))
-                if math.isfinite(v) and (printed is None or v < printed):
-                    printed = v
+        best = _best_dem_boundary(cal.get("errors") or {}, cal.get("routes") or {}, "DEM ")
+        printed = _best_dem_boundary(s.get("dem_bc_errors") or {}, s.get("dem_bc_routes") or {}, "(DEM ")
         if best:
-            was = f" (printed laws {printed:.3f})" if printed is not None else " (printed laws: no steady state)"
+            was = f" (printed laws {printed[1]:.3f})" if printed else " (printed laws: no steady state)"
             ev.append(f"{sid}: {best[0]} core rel. RMS {best[1]:.3f}{was}")
             checks.append(best[1] < CORE_TOL)
     if not checks:

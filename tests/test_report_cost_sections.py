@@ -33,3 +33,21 @@ def test_the_overhead_section_reads_every_benchmark_run(tmp_path):
     csv = (tmp_path / "harness_overhead.csv").read_text().splitlines()
     assert len(csv) == 2 and csv[1].startswith("t1,lammps,paper")
     assert "overhead.json" in sections.harness_overhead(tmp_path, tmp_path / "none.json")[1]
+
+
+def test_a_main_entry_continued_from_its_own_steady_end_state_is_timed_by_the_window_before_it(tmp_path):
+    # the main entry is a fresh window (steady test passed after its minimum window, 110); the
+    # scene's relaxation is the earlier window's 300 from a neighbour, and that is what both
+    # the by-start table and the continuum pair use
+    own = dict(row("a", 110.0, "lammps a/paper at t = 1500"), start_kind="own end state")
+    rows = [own, row("a", 300.0, "lammps b/paper at t = 9", "earlier_window"),
+            row("a", 100.0, "continuum bvp", "from_continuum"),
+            dict(row("z", 120.0, "lammps z/paper at t = 800"), start_kind="own end state")]  # no window kept
+    got = sections._continuum_pairs(rows)
+    assert [(g["t_steady_main"], g["main_set"], g["main_start"]) for g in got] == [(300.0, "earlier_window",
+                                                                                    "another run")]
+    sections._time_to_steady(rows, [], tmp_path)
+    lines = (tmp_path / "time_to_steady.csv").read_text().splitlines()
+    other = [ln for ln in lines if ",another run," in ln]
+    assert len(other) == 1 and ",1,300.0," in other[0] and "earlier_window" in other[0]
+    assert not any("110" in ln or "120" in ln for ln in lines[1:])

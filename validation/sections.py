@@ -149,16 +149,36 @@ def dem_data_set(results: dict[str, Any], out_dir: Path) -> tuple[str, str]:
     return title, body
 
 
-def start_kind(label: str | None) -> str:
-    """The kind of a run's start from its catalog label: rest, another run's end state, or a
-    continuum solution.
+def start_kind(row: dict[str, Any]) -> str:
+    """The kind of a catalog row's start (`harness.dem.starts.KINDS`): its ``start_kind`` column,
+    else read from the start's label (rows of tables written before that column).
 
-    >>> start_kind("rest"), start_kind("continuum bvp (full_pressure top, h = 18.1)"), start_kind("lammps a/paper at t = 9")
-    ('rest', 'continuum', 'another run')
+    >>> start_kind({"start": "rest"}), start_kind({"start": "continuum bvp (full_pressure top, h = 18.1)"})
+    ('rest', 'continuum')
+    >>> start_kind({"start": "lammps a/paper at t = 9"}), start_kind({"start": "x", "start_kind": "own end state"})
+    ('another run', 'own end state')
     """
+    if row.get("start_kind"):
+        return str(row["start_kind"])
+    label = row.get("start")
     if not label or label == "rest":
         return "rest"
     return "continuum" if str(label).startswith("continuum") else "another run"
+
+
+def _chain_origin(rows: list[dict[str, Any]], r: dict[str, Any]) -> dict[str, Any] | None:
+    """For a row continued from its own scene's steady end state (a fresh averaging window), the
+    row of the window it continued — the first run of the chain, whose time to steady is a
+    relaxation — from the named sets that keep earlier windows; None if none is committed."""
+    key = (r.get("level"), r.get("engine"), r.get("scenario"))
+    cands = [o for o in rows if o is not r and (o.get("level"), o.get("engine"), o.get("scenario")) == key
+             and o.get("t_steady") is not None and start_kind(o) in ("rest", "another run")
+             and o.get("set") in EARLIER_WINDOW_SETS]
+    return min(cands, key=lambda o: EARLIER_WINDOW_SETS.index(o["set"])) if cands else None
+
+
+#: Named sets that keep an earlier window of a main entry's run (most recent first).
+EARLIER_WINDOW_SETS = ("earlier_window", "first_window")
 
 
 def _time_to_steady(rows: list[dict[str, Any]], running: list[dict[str, Any]], out_dir: Path) -> str:
@@ -167,14 +187,22 @@ def _time_to_steady(rows: list[dict[str, Any]], running: list[dict[str, Any]], o
     import statistics
 
     groups: dict[tuple[str, str], list[tuple[str, float]]] = {}
-    for r in list(rows) + [dict(r, set="in progress") for r in running]:
-        kind = start_kind(r.get("start"))
+    allrows = list(rows) + [dict(r, set="in progress") for r in running]
+    for r in allrows:
+        kind = start_kind(r)
         # main entries, running ones, and a named set's repeat of a scene from a continuum start
         if r.get("t_steady") is None or (r.get("set", "main") not in ("main", "in progress") and kind != "continuum"):
             continue
-        key = (r.get("level"), kind)
         tag = (" (running)" if r.get("set") == "in progress" else
                f" ({r.get('set')})" if r.get("set", "main") not in ("main",) else "")
+        if kind == "own end state":
+            # a fresh window of a flow that was already steady: its time is the test's minimum
+            # window; the chain's first run says how long the flow took
+            o = _chain_origin(allrows, r)
+            if o is None:
+                continue
+            r, kind, tag = o, start_kind(o), f" ({o.get('set')}, the window before the main entry's)"
+        key = (r.get("level"), kind)
         groups.setdefault(key, []).append((f"{r.get('scenario')}{tag}", float(r["t_steady"])))
     table = [{"level": lv, "start": kind, "runs": len(v), "median_t_steady": statistics.median(t for _, t in v),
               "min": min(t for _, t in v), "max": max(t for _, t in v),
@@ -186,7 +214,9 @@ def _time_to_steady(rows: list[dict[str, Any]], running: list[dict[str, Any]], o
     pairs = _continuum_pairs(rows)
     report.write_table(out_dir, "time_to_steady_pairs", pairs)
     paired = ("<p>Scene by scene: each run started from the continuum against the same scene's main entry "
-              "(same level and engine, started from a steady neighbour or from rest), the median time of the "
+              "(same level and engine, started from a steady neighbour or from rest; where the main entry is a "
+              "fresh window continued from its own steady end state, the window before it, <code>main_set</code>), "
+              "the median time of the "
               "level's runs from rest (<code>rest_runs</code> of them), and whether the continuum start needed "
               "three times less flow time than the main entry. Table: time_to_steady_pairs.csv.</p>"
               + report.table_html(pairs, _cols(pairs, ("level", "engine", "scenario")))) if pairs else ""
@@ -201,24 +231,28 @@ def _time_to_steady(rows: list[dict[str, Any]], running: list[dict[str, Any]], o
 
 def _continuum_pairs(rows: list[dict[str, Any]]) -> list[dict[str, Any]]:
     """(continuum start, main entry) of each scene that has both, with the ratio of their times."""
-    main = {(r.get("level"), r.get("engine"), r.get("scenario")): r for r in rows
-            if r.get("set", "main") == "main" and r.get("t_steady") is not None}
+    main = {}
+    for r in rows:
+        if r.get("set", "main") == "main" and r.get("t_steady") is not None:
+            o = _chain_origin(rows, r) if start_kind(r) == "own end state" else r
+            if o is not None:
+                main[(r.get("level"), r.get("engine"), r.get("scenario"))] = o
     import statistics
 
     rest: dict[tuple, list[float]] = {}
     for r in main.values():
-        if start_kind(r.get("start")) == "rest":
+        if start_kind(r) == "rest":
             rest.setdefault((r.get("level"), r.get("engine")), []).append(float(r["t_steady"]))
     out = []
     for r in rows:
-        if start_kind(r.get("start")) != "continuum" or r.get("t_steady") is None:
+        if start_kind(r) != "continuum" or r.get("t_steady") is None:
             continue
         m = main.get((r.get("level"), r.get("engine"), r.get("scenario")))
         if m is None or m is r:
             continue
         tc, tm = float(r["t_steady"]), float(m["t_steady"])
         out.append({"level": r.get("level"), "engine": r.get("engine"), "scenario": r.get("scenario"),
-                    "set": r.get("set"), "start": r.get("start"), "t_steady_continuum": tc, "t_steady_main": tm, "main_start": start_kind(m.get("start")),
+                    "set": r.get("set"), "start": r.get("start"), "t_steady_continuum": tc, "t_steady_main": tm, "main_start": start_kind(m), "main_set": m.get("set"),
                     "speed_up": tm / tc if tc > 0 else None,
                     "t_steady_rest_median": statistics.median(rest[(r.get("level"), r.get("engine"))])
                     if rest.get((r.get("level"), r.get("engine"))) else None,

@@ -27,6 +27,7 @@ from harness import layout
 
 from . import fidelity as fid_mod
 from .contact import ContactParameters
+from .starts import start_kind
 
 RUN_RESULTS = layout.RESULTS_DIR
 BENCH_RESULTS = layout.BENCH_DIR
@@ -68,11 +69,14 @@ def committed_rates(engine: str, results: Path = RUN_RESULTS, n_particles: int |
 
 def committed_t_steady(fidelity: str, continued: bool, results: Path = RUN_RESULTS) -> list[float]:
     """Measured flow time to steady state of the committed runs at ``fidelity`` (any engine),
-    started from rest or from another state (``continued``)."""
+    started from rest or from another state (``continued``). A run continued from its own
+    scene's steady end state (a fresh averaging window, `starts.start_kind`) is left out: its
+    time is the steady test's minimum window, not a relaxation."""
     out = []
     for d in _committed(results):
-        if (d.get("fidelity") or {}).get("name") == fidelity and d.get("t_steady") is not None \
-                and bool(d.get("start_from")) == continued:
+        name = (d.get("fidelity") or {}).get("name")
+        if name == fidelity and d.get("t_steady") is not None and bool(d.get("start_from")) == continued \
+                and start_kind(d.get("start_from"), d.get("scenario"), name, d.get("engine")) != "own end state":
             out.append(float(d["t_steady"]))
     return out
 

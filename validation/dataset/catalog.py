@@ -10,6 +10,7 @@ from typing import Any
 
 import pandas as pd
 
+from harness.dem.starts import start_kind
 
 from .files import LAYERING_FILE, RESULTS_DIR, VARIANTS_DIR
 from .identity import cg_code
@@ -109,6 +110,7 @@ def catalog(results_root: str | Path = RESULTS_DIR) -> dict[str, Any]:
             t_ok = _slab_T_valid(core, prov)
             rows.append({"set": name, "level": fid, "engine": eng, "scenario": sid, "status": st.get("status"),
                          "start": _start_label(src, eng),
+                         "start_kind": start_kind(src, prov.get("scenario") or sid, fid, prov.get("engine") or eng),
                          "t_steady": st.get("t_steady"), "t_averaged": st.get("t_averaged"),
                          "n_snapshots": st.get("n_snapshots"), "steps": st.get("steps"), "wall_s": st.get("wall_s"),
                          "nu_core": core.get("nu_core"), "T_core": core.get("T_core") if t_ok else None,

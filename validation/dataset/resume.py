@@ -9,6 +9,7 @@ import json
 from pathlib import Path
 from typing import Any
 
+from harness.dem.starts import start_kind
 
 from .files import RESULTS_DIR, RESUME_DIR
 from .runs import _avg_cap
@@ -47,6 +48,7 @@ def in_progress(results_root: str | Path = RESULTS_DIR) -> list[dict[str, Any]]:
                      "kept_as_chunks": sum(c.n for c in chunks.contiguous(run, i0, st.get("snapshot_index", 0)))
                      if avg else None,
                      "t_steady": st.get("t_steady"), "start": _start_label(st.get("start_from") or {}, eng),
+                     "start_kind": start_kind(st.get("start_from"), sid, fid, eng),
                      "averaging_restarts": len(st.get("avg_restarts", [])), "steps": st.get("steps"),
                      "wall_s": st.get("wall_s"), "max_core_relse": (st.get("core") or {}).get("max_core_relse"),
                      "avg_t_max": _avg_cap(fid), "avg_tol": _avg_cap(fid, "avg_tol")})

@@ -1,0 +1,40 @@
+"""The kind of a DEM run's start, from its provenance's ``start_from`` record.
+
+A run starts from rest (settled, then tilted), from another run's end state (a neighbouring
+angle or e_n, a shorter level, the other engine), from a packing of a continuum solution, or
+from its own scene's steady end state at the same level (a fresh averaging window of a flow
+that was already steady). The last kind says nothing about how long a flow takes to become
+steady — its steady test passes after the test's minimum window — so time-to-steady statistics
+leave it out and follow the chain to its first run instead.
+
+>>> start_kind({}, "en0.7-th26", "paper")
+'rest'
+>>> start_kind({"continuum": "bvp", "h": 18.5}, "en0.7-th26", "paper")
+'continuum'
+>>> start_kind({"scenario": "en0.7-th24", "fidelity": "paper", "t": 776.0}, "en0.7-th26", "paper")
+'another run'
+>>> start_kind({"scenario": "en0.7-th26", "fidelity": "paper", "t": 1576.0}, "en0.7-th26", "paper")
+'own end state'
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+#: The kinds, in the words of the report's tables.
+KINDS = ("rest", "another run", "continuum", "own end state")
+
+
+def start_kind(start_from: dict[str, Any] | None, scenario: str, fidelity: str,
+               engine: str | None = None) -> str:
+    """One of `KINDS` for a run of ``scenario`` at ``fidelity`` (on ``engine``) that started
+    from ``start_from`` (its provenance record; empty or None: from rest)."""
+    s = start_from or {}
+    if not s:
+        return "rest"
+    if s.get("continuum"):
+        return "continuum"
+    same_engine = engine is None or s.get("engine", engine) == engine
+    if s.get("scenario") == scenario and s.get("fidelity") == fidelity and same_engine:
+        return "own end state"
+    return "another run"

@@ -187,6 +187,35 @@ def width_ladder(profiles: Mapping[str, Mapping[str, Any]], theta_deg: float, nu
     return rows
 
 
+def sharp_top(profiles: Mapping[str, Mapping[str, Any]], theta_deg: float, nu_core: float) -> dict[str, Any]:
+    """The top handed to the ``measured`` closure in the sharp-interface sense, as at the base
+    (`harness.boundary_values`): the ``pressure`` placement and the values there on the profile
+    of the smallest width (0.1 d), whose kernel no longer spreads the free surface's density over
+    the plane z_t (at w = 1 d the layer above is smeared upwards: z_t sits ~1 d higher and ν_t is
+    0.08 where the narrow widths converge on ~0.2). Systematic error of each value: its change
+    from w = 0.25 to 0.1 d. Without w = 0.25 and 0.1 d profiles, the w = 1 d placement, with
+    ``basis`` saying so.
+
+    Returns ``measured`` (the keys of ``EKTModel.top_measured``), ``w``, ``basis``, and the
+    statistical (``se``) and systematic (``sys``) errors of z_t, s_t and Q_t."""
+    names = dict(LADDER)
+    keys = ("z_t", "p_t", "nu_t", "T_t", "s_t", "Q_t")
+    if "w01" in profiles and "w025" in profiles:
+        fine = measured_top(profiles["w01"], theta_deg, nu_core)
+        prev = measured_top(profiles["w025"], theta_deg, nu_core)
+        v = values_at(profiles["w01"], fine["z_t"], theta_deg)
+        return {"measured": fine, "w": names["w01"],
+                "basis": "sharp interface: the p = 0.039 placement at w = 0.1 d (systematic: the change from w = 0.25 d)",
+                "se": {k: v.get(f"{k[:-2]}_t_se", float("nan")) for k in ("s_t", "Q_t")},
+                "sys": {k: abs(fine[k] - prev[k]) for k in keys}}
+    coarse = measured_top(profiles["w1"], theta_deg, nu_core)
+    v = values_at(profiles["w1"], coarse["z_t"], theta_deg)
+    return {"measured": coarse, "w": names["w1"],
+            "basis": "CG at w = 1 d (the entry has no w = 0.25 and 0.1 d profiles)",
+            "se": {k: v.get(f"{k[:-2]}_t_se", float("nan")) for k in ("s_t", "Q_t")},
+            "sys": {k: float("nan") for k in keys}}
+
+
 def top_table(profile: Mapping[str, Any], theta_deg: float, nu_core: float,
               fraction: float = 0.5) -> list[dict[str, Any]]:
     """Rows of the report table "eqs. 36–38 against DEM": one per placement (``placement``,

@@ -143,3 +143,46 @@ def test_balance_at_refuses_the_shear_balance_with_sidewalls_and_catches_a_wrong
     assert np.isnan(b["Q_t_balance"])  # no prod/Gamma columns: no energy balance claimed
     w = tl.balance_at(prof, 12.0, 28.0, sidewalls=True)
     assert np.isnan(w["s_t_balance"]) and abs(w["szz_t_over_balance"] - 1) < 1e-9
+
+
+def test_sharp_top_reads_the_narrowest_width_with_the_change_from_the_next_wider_as_systematic():
+    from harness.top_layer import sharp_top
+
+    narrow, wider = profile(h=18.0), profile(h=18.2)  # the wider kernel smears the surface upwards
+    got = sharp_top({"w1": profile(h=19.0), "w025": wider, "w01": narrow}, TH, 0.55)
+    assert got["w"] == 0.1 and got["basis"].startswith("sharp interface")
+    assert got["measured"] == measured_top(narrow, TH, 0.55)
+    assert got["sys"]["z_t"] == pytest.approx(0.2, abs=1e-9)  # the crossing moves with h
+    assert got["se"]["s_t"] > 0 and got["se"]["Q_t"] > 0
+    coarse = sharp_top({"w1": profile(h=19.0), "w01": narrow}, TH, 0.55)  # no w = 0.25: no ladder
+    assert coarse["w"] == 1.0 and "no w = 0.25" in coarse["basis"] and math.isnan(coarse["sys"]["s_t"])
+    assert coarse["measured"] == measured_top(profile(h=19.0), TH, 0.55)
+
+
+def test_the_committed_sharp_top_values_hold_the_balances_of_the_layer_above():
+    """Engine-free, on every committed paper-level entry with the width ladder, no sidewalls: the
+    s_t and Q_t the measured closure receives (`sharp_top`, w = 0.1 d) equal the weight of the
+    layer above (sin theta m_t) and minus the integrated energy source above z_t (eq. 20), within
+    3 combined standard errors plus the systematic error — a balance, since nothing touches the
+    flow at its top. (The balance's own Q error is an upper bound: the source's points taken fully
+    correlated; measured |z| <= 1.6 on the first entries with the ladder.)"""
+    import glob
+    import pandas as pd
+    from harness import layout, top_layer as tl
+
+    n = 0
+    for d in sorted(glob.glob(str(layout.RESULTS_DIR / "dem_paper" / "lammps" / "en*-th2?"))):
+        if not glob.glob(f"{d}/profiles_w025.csv"):
+            continue
+        profs = {k: pd.read_csv(f"{d}/profiles_{k}.csv") for k in ("w1", "w025", "w01")}
+        theta = float(d.rsplit("-th", 1)[1])
+        z = profs["w1"]["z"].to_numpy()
+        nu_core = float(profs["w1"]["nu"][(z > 5) & (z < 10)].mean())
+        top = tl.sharp_top(profs, theta, nu_core)
+        b = tl.balance_at(profs["w01"], top["measured"]["z_t"], theta)
+        ds = top["measured"]["s_t"] - b["s_t_balance"]
+        assert abs(ds) <= 3 * top["se"]["s_t"] + top["sys"]["s_t"], (d, ds, top)
+        dq = top["measured"]["Q_t"] - b["Q_t_balance"]
+        assert abs(dq) <= 3 * math.hypot(top["se"]["Q_t"], b["Q_t_balance_se"]) + top["sys"]["Q_t"], (d, dq, top)
+        n += 1
+    assert n >= 4

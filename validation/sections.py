@@ -597,8 +597,31 @@ def top_layer(results: dict[str, Any], out_dir: Path) -> tuple[str, str]:
     ladder = [{"scenario": sid, **r} for sid, e in results["scenarios"].items()
               for r in ((e.get("top_layer") or {}).get("ladder") or [])]
     report.write_table(out_dir, "top_ladder", ladder)
+    handed = []
+    for sid, e in results["scenarios"].items():
+        t = e.get("top_layer") or {}
+        m, w1 = t.get("measured"), t.get("measured_cg_w1") or {}
+        if not m:
+            continue
+        se, sy = t.get("measured_se") or {}, t.get("measured_sys") or {}
+        handed.append({"scenario": sid, "w": t.get("measured_w"), "basis": t.get("measured_basis"),
+                       "z_t": m.get("z_t"), "z_t_sys": sy.get("z_t"), "p_t": m.get("p_t"), "nu_t": m.get("nu_t"),
+                       "T_t": m.get("T_t"), "s_t": m.get("s_t"), "s_t_se": se.get("s_t"), "s_t_sys": sy.get("s_t"),
+                       "Q_t": m.get("Q_t"), "Q_t_se": se.get("Q_t"), "Q_t_sys": sy.get("Q_t"),
+                       "z_t_cg_w1": w1.get("z_t"), "nu_t_cg_w1": w1.get("nu_t"), "s_t_cg_w1": w1.get("s_t"),
+                       "Q_t_cg_w1": w1.get("Q_t")})
+    report.write_table(out_dir, "top_handoff", handed)
+    hand = ("<h3>The top handed to the <code>measured</code> closure</h3><p>As at the base, in the sharp-interface "
+            "sense (<code>harness.top_layer.sharp_top</code>): the p = 0.039 placement and the values there at the "
+            "smallest width, w = 0.1 d, with the change from w = 0.25 d as a systematic error (<code>*_sys</code>); "
+            "entries without those widths hand over the w = 1 d values (<code>basis</code> says which). The w = 1 d "
+            "values, which the closure took before, are kept beside (<code>*_cg_w1</code>): the wide kernel smears "
+            "the free surface upwards, so its z_t lies ~1 d higher and its ν_t is ~0.08 where the narrow widths agree "
+            "on ~0.2. The closure uses p_t, s_t and Q_t. Table: top_handoff.csv.</p>"
+            + report.table_html(handed, ["scenario", "w", "z_t", "nu_t", "s_t", "s_t_se", "s_t_sys", "Q_t", "Q_t_se",
+                                         "Q_t_sys", "z_t_cg_w1", "nu_t_cg_w1", "s_t_cg_w1", "Q_t_cg_w1"])) if handed else ""
     lad = ("<h3>The top values against the CG width, and the balances of the layer above</h3><p>At the p = 0.039 "
-           "placement, for each width: the values the <code>measured</code> top closure takes (at w = 1 d), and "
+           "placement, for each width: the values there, and "
            "what the steady balances of the layer above z_t require: s_t = m_t sin θ, σ_zz,t = m_t cos θ "
            "(m_t = ∫ν dz above z_t), Q_t = −∫(s u′ − Γ) dz above z_t. The top has no boundary interaction, so "
            "the balances hold at every w within the noise; what moves with w is where p = 0.039 lies and the "
@@ -607,7 +630,7 @@ def top_layer(results: dict[str, Any], out_dir: Path) -> tuple[str, str]:
                                         "Q_t", "Q_t_balance", "Q_t_minus_balance"])) if ladder else ""
     return title, ("<p>Values at each candidate placement of the top (p = 0.039; mean free path = ballistic height; "
                    "ν at a fraction of its core value), and the ratios eqs. 36–38 predict to be 1.</p>"
-                   + report.table_html(rows, _cols(rows, ("scenario", "placement"))) + lad)
+                   + report.table_html(rows, _cols(rows, ("scenario", "placement"))) + hand + lad)
 
 
 def dem_boundaries(results: dict[str, Any], out_dir: Path) -> tuple[str, str]:

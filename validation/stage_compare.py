@@ -339,8 +339,10 @@ def constitutive(sc, dem: dict[str, Any]) -> dict[str, Any]:
 
 def top_layer(sc, dem: dict[str, Any]) -> dict[str, Any]:
     """Top-of-layer values at the candidate placements against eqs. 36–38:
-    ``rows`` for the report (`harness.top_layer.top_table`) and ``measured`` (the ``pressure``
-    placement, `harness.top_layer.measured_top`) for the continuum routes' measured top."""
+    ``rows`` for the report (`harness.top_layer.top_table`), the width ``ladder``, and ``measured``
+    (the ``pressure`` placement in the sharp-interface sense, `harness.top_layer.sharp_top`, with
+    its basis and errors; ``measured_cg_w1``: the w = 1 d values) for the continuum routes'
+    measured top."""
     from harness import top_layer as tl
 
     p = dem.get("profile")
@@ -352,7 +354,12 @@ def top_layer(sc, dem: dict[str, Any]) -> dict[str, Any]:
     out: dict[str, Any] = {"status": "ok", "rows": tl.top_table(p, sc.theta, nu_core)}
     out["ladder"] = tl.width_ladder(dem.get("profiles") or {"w1": p}, sc.theta, nu_core, bool(sc.sidewalls))
     try:
-        out["measured"] = tl.measured_top(p, sc.theta, nu_core)
+        sharp = tl.sharp_top(dem.get("profiles") or {"w1": p}, sc.theta, nu_core)
+        out["measured"] = sharp["measured"]
+        out["measured_basis"], out["measured_w"] = sharp["basis"], sharp["w"]
+        out["measured_se"], out["measured_sys"] = sharp["se"], sharp["sys"]
+        # the w = 1 d values the measured closure used before, kept beside
+        out["measured_cg_w1"] = tl.measured_top(p, sc.theta, nu_core)
     except ValueError as exc:
         out["measured_message"] = str(exc)
     return out

@@ -57,9 +57,10 @@ class ValidateConfig:
     #: computations committed under validation/results (existence_<route>_<closure>.csv) and shown as such.
     existence_routes: tuple[str, ...] = ("algebraic",)
     log: Callable[[str], None] = _stderr
-    #: Set by `validation.pipeline` for its planning pass: solves that miss the cache are recorded
-    #: here (as `validation.stage_continuum.SolveSpec`) instead of being run, then run in parallel.
-    plan: list | None = None
+    #: Set by `validation.pipeline` for its planning pass: a solve that misses the cache is not run
+    #: but returned as a "planned" result carrying its `validation.stage_continuum.SolveSpec`;
+    #: the pipeline collects those from the pass's results and runs them in parallel.
+    planning: bool = False
     #: Stage keys solved afresh in this sweep (``--force`` does not redo them a second time).
     fresh: set = field(default_factory=set)
 

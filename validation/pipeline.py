@@ -1,8 +1,10 @@
 """`harness validate`: every route on every scenario, stage by stage, then the report's inputs.
 
-Data flow (one way): scenario → DEM run or committed DEM entry (`validation.stage_dem`) →
-coarse-grained profiles → continuum routes (`validation.stage_continuum`) → comparisons
-(`validation.stage_compare`) → existence and accuracy-vs-cost (`validation.stage_existence`,
+Data flow (one way): per scene, the stages of `validation.scene_stages.SCENE_STAGES` — DEM run
+or committed DEM entry (`validation.stage_dem`) → DEM analyses (`validation.stage_compare`) → the
+DEM's boundary values for the continuum → continuum model and routes
+(`validation.stage_continuum`) → comparisons; then over all scenes: the calibrated-law variant,
+scene variants, existence and accuracy-vs-cost (`validation.stage_existence`,
 `validation.stage_cost`) → figures, tables, claims (`validation.assemble`).
 
 Every stage result is a `validation.cache.Cache` entry keyed by its inputs and by the code it
@@ -13,7 +15,6 @@ others go on. Options: `validation.config.ValidateConfig`.
 
 from __future__ import annotations
 
-import math
 from dataclasses import replace
 from typing import Any
 
@@ -23,26 +24,13 @@ from . import dataset
 from . import stage_compare as cmpr
 from .cache import Cache
 from .config import ValidateConfig
-from .stage_continuum import (PAPER_MEASURED_BASE, continuum_for_scenario, guard, measured_base,
-                              run_specs_parallel, with_dem_boundaries)
+from .scene_stages import SceneInputs, run_scene, scenario_dict
+from .stage_continuum import PAPER_MEASURED_BASE, guard, measured_base, planned_specs, run_specs_parallel
 from .stage_cost import cost_case, cost_sweep, dem_ladder, ladder_cost_rows
-from .stage_dem import dem_stage, run_dem_all
+from .stage_dem import run_dem_all
 from .stage_existence import existence_map
 
-__all__ = ["ValidateConfig", "run_validate", "load_scenarios"]
-
-OTHER_ENGINE = {"lammps": "yade", "yade": "lammps"}
-
-
-def scenario_dict(sc) -> dict[str, Any]:
-    out = {"id": sc.id, "en": sc.en, "theta": sc.theta, "sidewalls": bool(sc.sidewalls),
-           "n_flowing": getattr(sc, "n_flowing", None),
-           "effects": list(sc.effects()) if hasattr(sc, "effects") else []}
-    if hasattr(sc, "base_gap"):  # the glued layer both sides describe (harness.base_layer)
-        out.update(n_base=sc.n_base, lx=sc.lx, ly=sc.ly, edge_gap_stated=sc.edge_gap,
-                   base_gap_measured=sc.base_gap("measured"))
-    return out
-
+__all__ = ["ValidateConfig", "run_validate", "load_scenarios", "scenario_dict"]
 
 def load_scenarios(ids: list[str] | None, log=None) -> list:
     """The sweep's scenes: every scene (an invalid file is reported through ``log`` and skipped,
@@ -61,49 +49,11 @@ def load_scenarios(ids: list[str] | None, log=None) -> list:
 
 def _scenario(cache: Cache, sc, cfg: ValidateConfig, runs: dict[str, dict], compute: bool,
               same_model: dict[str, Any] | None = None) -> dict[str, Any]:
-    """Every per-scenario stage of ``sc``: DEM per engine, comparisons, continuum routes.
+    """Every per-scenario stage of ``sc`` (`validation.scene_stages.SCENE_STAGES`, in order).
 
     ``same_model``: another scene's entry whose routes are reused when its model equals this one's
     (a variant that changes only the DEM, e.g. the number of glued base spheres)."""
-    entry: dict[str, Any] = {"scenario": scenario_dict(sc)}
-    entry["dem_engines"] = {
-        e: guard(f"dem_{e}", sc.id, lambda: dem_stage(cache, sc, cfg.for_engine(e), runs[e].get(sc.id),
-                                                       cache_only=not compute), cfg.log)
-        for e in cfg.engines}
-    dem = entry["dem"] = entry["dem_engines"][cfg.engines[0]]
-    if len(cfg.engines) == 1:  # the other engine's data, where it exists, for the agreement table
-        other = OTHER_ENGINE[cfg.engine]
-        d = guard(f"dem_{other}", sc.id, lambda: dem_stage(cache, sc, cfg.for_engine(other), None, cache_only=True),
-                  cfg.log)
-        if d.get("profile") is not None:
-            entry["dem_engines"][other] = d
-    if len(entry["dem_engines"]) == 2:
-        entry["engine_agreement"] = guard("engine_agreement", sc.id, lambda: cmpr.engine_agreement(entry["dem_engines"]),
-                                          cfg.log)
-    model = sc.model() if cfg.top == "printed" else sc.model().with_(top=cfg.top)
-    if sc.sidewalls:
-        fit = cmpr.wall_fit(sc, dem) if dem.get("profile") is not None else None
-        entry["wall_fit"] = fit
-        if fit and math.isfinite(fit["mu_w"]) and fit["mu_w"] > 0:
-            model = model.with_(mu_w=float(fit["mu_w"]))  # μ_w measured in the DEM, used back in EKT
-    entry["model"] = model.to_dict()
-    if same_model is not None and same_model.get("model") == entry["model"] and same_model.get("routes"):
-        entry["routes"] = same_model["routes"]
-        entry["routes_of"] = same_model["scenario"]["id"]
-    else:
-        entry["routes"] = continuum_for_scenario(cache, sc.id, model, cfg, cache_only=not compute)
-    entry["errors"] = cmpr.region_errors(dem, entry["routes"])
-    entry["bvp_vs_fipy"] = cmpr.bvp_vs_fipy(entry["routes"])
-    if dem.get("profile") is not None:
-        entry["energy_budget"] = guard("energy_budget", sc.id, lambda: cmpr.energy_budget(sc, dem), cfg.log)
-        entry["top_layer"] = guard("top_layer", sc.id, lambda: cmpr.top_layer(sc, dem), cfg.log)
-        if not sc.sidewalls:  # the laws of the periodic flow (a sidewall profile is spanwise averaged)
-            entry["constitutive"] = guard("constitutive", sc.id, lambda: cmpr.constitutive(sc, dem), cfg.log)
-        top = (entry["top_layer"] or {}).get("measured")
-        entry["dem_bc_routes"] = with_dem_boundaries(cache, sc.id, model, top, cmpr.base_values(dem), cfg,
-                                                     cache_only=not compute)
-        entry["dem_bc_errors"] = cmpr.region_errors(dem, entry["dem_bc_routes"])
-    return entry
+    return run_scene(SceneInputs(cache, sc, cfg, runs, compute, same_model))
 
 
 def _variant_scenes(cache: Cache, scenes: dict[str, dict[str, Any]], cfg: ValidateConfig,
@@ -122,7 +72,7 @@ def _variant_scenes(cache: Cache, scenes: dict[str, dict[str, Any]], cfg: Valida
     for v, parent in dataset.variant_scenarios(list(scenes)):
         if not any(has_data(cache, v, cfg.for_engine(e)) for e in cfg.engines):
             continue
-        if cfg.plan is None:
+        if not cfg.planning:
             cfg.log(f"[variant] {v.id} (of {parent})" + (" (from cache)" if cache_only else ""))
         e = guard("variant", v.id, lambda: _scenario(cache, v, cfg, no_runs, not cache_only, scenes[parent]),
                   cfg.log)
@@ -137,15 +87,15 @@ def run_validate(ids: list[str] | None, cfg: ValidateConfig, cache_only: bool = 
     stages (existence map, cost sweep) are read from the cache, so a single rerun touches nothing else.
 
     With ``jobs`` > 1 (and no Dask scheduler) the sweep runs twice: a planning pass does the DEM
-    stages and records every continuum solve that misses the cache; those solves run in ``jobs``
-    processes; the final pass then reads them all from the cache (and solves serially only what
+    stages and returns every continuum solve that misses the cache as a "planned" result; those
+    (`planned_specs`) run in ``jobs`` processes; the final pass then reads them all from the cache (and solves serially only what
     depends on them, e.g. the cost case chosen from the BVP verdicts).
     """
     if cache_only or cfg.jobs < 2 or cfg.scheduler:
         return _sweep(ids, cfg, cache_only)
-    plan: list = []
     fresh: set = set()  # keys computed in this sweep: --force must not redo them in the final pass
-    first = _sweep(ids, replace(cfg, plan=plan, fresh=fresh), False)
+    first = _sweep(ids, replace(cfg, planning=True, fresh=fresh), False)
+    plan = planned_specs(first)
     if not plan:  # everything was cached: the planning pass is the sweep
         return first
     fresh |= run_specs_parallel(plan, cfg)
@@ -170,7 +120,7 @@ def _sweep(ids: list[str] | None, cfg: ValidateConfig, cache_only: bool,
                 for e in cfg.engines}
     for n, sc in enumerate(everything, 1):
         compute = (not cache_only) and sc.id in sel_ids
-        if cfg.plan is None:
+        if not cfg.planning:
             cfg.log(f"[{n}/{len(everything)}] {sc.id}" + ("" if compute else (
                 " (from cache)" if cache_only or not ids else " (not in this sweep: cached results only, if any)")))
         results["scenarios"][sc.id] = _scenario(cache, sc, cfg, runs, compute)

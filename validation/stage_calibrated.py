@@ -101,8 +101,8 @@ def calibrated_routes(cache: Cache, sid: str, sc, entry: dict[str, Any], factors
     if dem.get("profile") is None or row is None:
         return {}
     model = EKTModel_from(entry)
-    top = (entry.get("top_layer") or {}).get("measured")
-    base = cmpr.base_values(dem)
+    bounds = entry.get("dem_boundaries") or {}  # the scene's stage of that name (`validation.scene_stages`)
+    top, base = bounds.get("top"), bounds.get("base")
     changes = {"Richman base, printed top": {}, **dem_bc_changes(top, base)}
     routes: dict[str, Any] = {}
     for route, names in (("bvp", VARIANTS_BVP), ("fipy", VARIANTS_FIPY)):

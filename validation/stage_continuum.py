@@ -100,8 +100,8 @@ def solve_route(cache: Cache, sid: str, stage: str, route: str, model: EKTModel,
                 cfg: ValidateConfig, cache_only: bool = False) -> dict[str, Any]:
     """One continuum solve, cached; payload = the result's JSON summary, plus its profile.
 
-    ``cache_only``: never solve; a missing entry is reported as "not_run". With ``cfg.plan`` set
-    (the planning pass) a miss is recorded there and reported as "planned".
+    ``cache_only``: never solve; a missing entry is reported as "not_run". In the planning pass
+    (``cfg.planning``) a miss is returned as "planned" with its ``spec`` (`planned_specs`).
     """
     spec = SolveSpec(sid, stage, route, model.to_dict(), dict(options))
     key = spec.key
@@ -112,10 +112,24 @@ def solve_route(cache: Cache, sid: str, stage: str, route: str, model: EKTModel,
     if cache_only:
         return {"status": "not_run", "message": "not yet computed (run `harness validate` for this scenario)",
                 "profile": None}
-    if cfg.plan is not None:
-        cfg.plan.append(spec)
-        return {"status": "planned", "message": "to be solved", "profile": None}
+    if cfg.planning:
+        return {"status": "planned", "message": "to be solved", "profile": None, "spec": spec}
     return run_spec(cache, spec, cfg.log)
+
+
+def planned_specs(results: Any) -> list[SolveSpec]:
+    """Every solve a planning pass left "planned" anywhere in its results, once each (by key)."""
+    found: dict[str, SolveSpec] = {}
+    todo = [results]
+    while todo:
+        x = todo.pop()
+        if isinstance(x, dict):
+            if x.get("status") == "planned" and isinstance(x.get("spec"), SolveSpec):
+                found.setdefault(x["spec"].key, x["spec"])
+            todo.extend(x.values())
+        elif isinstance(x, (list, tuple)):
+            todo.extend(x)
+    return list(found.values())
 
 
 def run_spec(cache: Cache, spec: SolveSpec, log: Callable[[str], None]) -> dict[str, Any]:

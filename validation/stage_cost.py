@@ -44,10 +44,12 @@ def knob_sweep(cache: Cache, model: EKTModel, case: str, cfg: ValidateConfig, ro
     sols = {}
     for k, v in enumerate(values, 1):
         stage = f"cost_{route}_{knob}{v:g}"
-        if not cache_only and cfg.plan is None:
+        if not cache_only and not cfg.planning:
             cfg.log(f"cost sweep {route} {knob}: {k}/{len(values)}")
         sols[v] = guard(stage, case, lambda: solve_route(cache, case, stage, route, model, {**cfg.options(route), option: v},
                                                          cfg, cache_only=cache_only), cfg.log)
+    if cfg.planning and any(s.get("status") == "planned" for s in sols.values()):
+        return [dict(route=route, knob=knob, value=v, **sols[v]) for v in values]  # the pass's, never reported
     ok = [v for v in values if sols[v].get("status") == "ok"]
     ref = ok[-1] if ok else values[-1]
     return [dict(route=route, knob=knob, value=v, wall_s=sols[v].get("wall_s"), error=_max_err(sols[v], sols[ref]),

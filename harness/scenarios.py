@@ -475,6 +475,21 @@ def variants() -> list[Scenario]:
     return load_all(VARIANT_DIR) if VARIANT_DIR.is_dir() else []
 
 
+def variants_of(parent_ids, variants_dir: str | Path | None = None) -> list[tuple[Scenario, str]]:
+    """(scene variant, parent id) of every variant in ``variants_dir`` (default `VARIANT_DIR`)
+    whose id extends one of ``parent_ids`` by ``-suffix`` (``en0.7-th24-base180`` varies
+    ``en0.7-th24``; the parent is the longest such id)."""
+    d = Path(VARIANT_DIR if variants_dir is None else variants_dir)
+    if not d.is_dir():
+        return []
+    out = []
+    for sc in load_all(d):
+        parents = [p for p in parent_ids if sc.id.startswith(p + "-")]
+        if parents:
+            out.append((sc, max(parents, key=len)))
+    return out
+
+
 def get(scenario_id: str, directory: str | Path | None = None) -> Scenario:
     """The scenario with this id: a scene of `scenario_dirs` (or of ``directory``), a scene
     variant, or a path to a single-scenario .toml file. An unknown id names the nearest known
@@ -539,6 +554,6 @@ def paper_scenes() -> dict[str, Scenario]:
     return {s.id: s for s in load_file(PAPER_MATRIX)}
 
 
-__all__ = ["Scenario", "paper_scenes", "PAPER_MATRIX", "scenario_dirs", "variants", "TEMPLATE", "USER_SCENARIOS_ENV",
+__all__ = ["Scenario", "paper_scenes", "PAPER_MATRIX", "scenario_dirs", "variants", "variants_of", "TEMPLATE", "USER_SCENARIOS_ENV",
            "did_you_mean", "load", "load_file", "load_all", "get", "from_dict", "expand_matrix", "SCENARIO_DIR",
            "PARTICLE_VOLUME"]

@@ -19,6 +19,7 @@ from dataclasses import replace
 from typing import Any
 
 from continuum.model import EKTModel
+from harness import scenarios
 
 from . import dataset
 from . import stage_compare as cmpr
@@ -35,16 +36,14 @@ __all__ = ["ValidateConfig", "run_validate", "load_scenarios", "scenario_dict"]
 def load_scenarios(ids: list[str] | None, log=None) -> list:
     """The sweep's scenes: every scene (an invalid file is reported through ``log`` and skipped,
     so it blocks no other scene) or the named ones (an invalid or unknown one is an error)."""
-    from harness import scenarios as scn
-
     bad: list[str] = []
-    all_sc = scn.load_all(errors=bad)
+    all_sc = scenarios.load_all(errors=bad)
     for msg in bad:
         (log or (lambda m: None))(f"invalid scenario file skipped: {msg}")
     if not ids:
         return list(all_sc)
     by_id = {s.id: s for s in all_sc}
-    return [by_id[i] if i in by_id else scn.get(i) for i in ids]
+    return [by_id[i] if i in by_id else scenarios.get(i) for i in ids]
 
 
 def _scenario(cache: Cache, sc, cfg: ValidateConfig, runs: dict[str, dict], compute: bool,
@@ -69,7 +68,7 @@ def _variant_scenes(cache: Cache, scenes: dict[str, dict[str, Any]], cfg: Valida
 
     out: dict[str, dict[str, Any]] = {}
     no_runs = {e: {} for e in cfg.engines}
-    for v, parent in dataset.variant_scenarios(list(scenes)):
+    for v, parent in scenarios.variants_of(list(scenes)):
         if not any(has_data(cache, v, cfg.for_engine(e)) for e in cfg.engines):
             continue
         if not cfg.planning:
@@ -150,7 +149,7 @@ def _sweep(ids: list[str] | None, cfg: ValidateConfig, cache_only: bool,
         everything, cfg.results_root, cfg.engines, levels)}, cfg.log).get("runs", [])
     # the sidewall scene variants the same way (reported with the variants, never in the claims)
     results["variant_sidewall_runs"] = guard("variant_sidewall_runs", "all", lambda: {"runs": cmpr.sidewall_runs(
-        [v for v, _ in dataset.variant_scenarios([sc.id for sc in everything])], cfg.results_root, cfg.engines,
+        [v for v, _ in scenarios.variants_of([sc.id for sc in everything])], cfg.results_root, cfg.engines,
         levels)}, cfg.log).get("runs", [])
     fitted = {e["wall_fit"]["scenario"] for e in results["scenarios"].values() if e.get("wall_fit")}
     results["wall_fits"] = [e["wall_fit"] for e in results["scenarios"].values() if e.get("wall_fit")] + [
@@ -167,7 +166,7 @@ def _sweep(ids: list[str] | None, cfg: ValidateConfig, cache_only: bool,
         results["cost"] += cost_sweep(cache, case_model, case, cfg, cache_only=not glob)
         from harness.dem.fidelity import ORDER
 
-        laddered = everything + [v for v, _ in dataset.variant_scenarios([sc.id for sc in everything])]
+        laddered = everything + [v for v, _ in scenarios.variants_of([sc.id for sc in everything])]
         for e in cfg.engines:
             results["dem_ladder"] += dem_ladder(cache, laddered, ORDER, cfg.for_engine(e))
         results["cost"] += ladder_cost_rows(results["dem_ladder"])

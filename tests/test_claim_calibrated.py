@@ -60,3 +60,18 @@ def test_the_calibrated_table_used_the_factors_the_data_set_gives():
         only, f = r["laws"][len("calibrated_"):], by_en[f"{float(r['en']):g}"]
         for k in ("k_p", "k_s", "k_gamma", "k_q"):
             assert float(r[k]) == pytest.approx(f[k] if k == only else 1.0, rel=1e-9), (r["laws"], r["en"], k)
+
+
+def test_rows_saved_by_separate_sweeps_are_merged_not_overwritten(tmp_path, monkeypatch):
+    from validation import calibrated_existence as ce
+
+    monkeypatch.setattr(ce, "CSV", tmp_path / "t.csv")
+    monkeypatch.setattr(ce, "JSON", tmp_path / "t.json")
+    row = {c: "" for c in ce.COLUMNS}
+    ce._save(("full_pressure", 0.5, "calibrated"), dict(row, top="full_pressure", en=0.5, laws="calibrated",
+                                                         theta_max=33.0), {"s": 1})
+    # another process's sweep wrote its row in between: this one must keep it
+    ce._save(("printed", 0.7, "calibrated"), dict(row, top="printed", en=0.7, laws="calibrated", theta_max=30.0),
+             {"s": 1})
+    got = {(r["top"], r["laws"]): r["theta_max"] for r in ce._load().values()}
+    assert got == {("full_pressure", "calibrated"): "33.0", ("printed", "calibrated"): "30.0"}

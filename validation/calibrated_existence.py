@@ -10,7 +10,8 @@ from a report's output). The
 difference is how far the DEM-calibrated laws move claim 1a's existence range. The calibrated
 model is a named variant, never the default. Units d = ρ_p = g = 1; θ in degrees.
 
-Resumable: one row per (top, e_n, laws), written atomically after each; ``--force`` redoes them.
+Resumable: one row per (top, e_n, laws), merged into the table atomically after each under a
+lock (several processes may sweep disjoint closures or e_n at once); ``--force`` redoes them.
 Writes ``validation/results/existence_calibrated.csv`` and ``.json``.
 
 Usage: ``python -m validation.calibrated_existence [--closures printed,full_pressure] [--en 0.5,0.6,0.7] [--force]``
@@ -116,13 +117,25 @@ def main(argv: list[str] | None = None) -> int:
                 if laws != "printed" and f"{en:g}" not in by_en:
                     continue
                 r = one(top, en, laws, by_en.get(f"{en:g}", {}))
-                rows[key] = r
+                _save(key, r, factors["source"])
                 print(f"{top} e_n={en:g} {laws}: theta_max {r['theta_max']} ({r['limit']}) {r['wall_s']} s", flush=True)
-                ordered = [rows[k] for k in sorted(rows, key=lambda k: (k[0], k[1], LAWS.index(k[2])))]
-                atomic_write_csv(CSV, ordered, COLUMNS)
-                atomic_write_text(JSON, json.dumps({"rows": ordered, "factors": factors["source"],
-                                                    "theta_start": THETA_START, "resolution": RESOLUTION}, indent=1) + "\n")
     return 0
+
+
+def _save(key: tuple[str, float, str], row: dict, source) -> None:
+    """Merge one row into the table on disk under a lock, so that several processes may each
+    sweep their own closures or e_n into the same files without losing another's rows."""
+    import fcntl
+
+    CSV.parent.mkdir(parents=True, exist_ok=True)
+    with open(CSV.with_suffix(".lock"), "w") as lock:
+        fcntl.flock(lock, fcntl.LOCK_EX)
+        rows = _load()
+        rows[key] = row
+        ordered = [rows[k] for k in sorted(rows, key=lambda k: (k[0], k[1], LAWS.index(k[2])))]
+        atomic_write_csv(CSV, ordered, COLUMNS)
+        atomic_write_text(JSON, json.dumps({"rows": ordered, "factors": source, "theta_start": THETA_START,
+                                            "resolution": RESOLUTION}, indent=1) + "\n")
 
 
 if __name__ == "__main__":

@@ -431,5 +431,5 @@ def build(results: dict[str, Any], out_dir: Path) -> Path:
                "scenarios": {s: {"dem": (e.get("dem") or {}).get("status"),
                                  **{r: v.get("status") for r, v in e.get("routes", {}).items()}}
                              for s, e in results["scenarios"].items()}}
-    report.atomic_write_text(out_dir / "summary.json", json.dumps(summary, indent=2) + "\n")
+    report.write_unless_only_stamps_changed(out_dir / "summary.json", json.dumps(summary, indent=2) + "\n")
     return index

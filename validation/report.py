@@ -11,6 +11,7 @@ import datetime as _dt
 import html
 import json
 import math
+import re
 from pathlib import Path
 from typing import Any, Mapping, Sequence
 
@@ -73,6 +74,42 @@ def write_table(out_dir: Path, name: str, rows: Sequence[Mapping[str, Any]]) -> 
     atomic_write_text(out_dir / f"{name}.csv", pd.DataFrame(rows).to_csv(index=False))
 
 
+#: The parts of the report's files that change with every build although the content does not:
+#: the code version, this build's wall time and its date (index.html), its wall time (summary.json).
+STAMPS = (re.compile(r"<tr><th>(code version|wall time of this run \(s\)|generated)</th><td>[^<]*</td></tr>"),
+          re.compile(r'"wall_s": [^,\n]*'))
+
+
+def write_unless_only_stamps_changed(path: Path, text: str) -> bool:
+    """Write ``text`` to ``path`` (atomically) unless the file there differs from it only in its
+    `STAMPS`: an unchanged report keeps its files byte for byte, so a rebuild that changes nothing
+    adds nothing to the repository; its stamps are those of the build that last changed the
+    content. Returns whether the file was written.
+
+    >>> import tempfile
+    >>> p = Path(tempfile.mkdtemp()) / "summary.json"
+    >>> write_unless_only_stamps_changed(p, '{"wall_s": 9.5, "claims": []}'), write_unless_only_stamps_changed(p, '{"wall_s": 12.3, "claims": []}')
+    (True, False)
+    >>> write_unless_only_stamps_changed(p, '{"wall_s": 12.3, "claims": [1]}'), p.read_text()
+    (True, '{"wall_s": 12.3, "claims": [1]}')
+    """
+    path = Path(path)
+
+    def masked(t: str) -> str:
+        for rx in STAMPS:
+            t = rx.sub(lambda m: m.group(0).split("<td>")[0] if "<td>" in m.group(0) else '"wall_s"', t)
+        return t
+
+    if path.exists():
+        try:
+            if masked(path.read_text(encoding="utf-8")) == masked(text):
+                return False
+        except (OSError, UnicodeDecodeError):
+            pass
+    atomic_write_text(path, text)
+    return True
+
+
 def render(out_dir: Path, sections: Sequence[tuple[str, str]], meta: Mapping[str, Any]) -> Path:
     """Assemble ``index.html`` from (title, html body) sections."""
     now = _dt.datetime.now(_dt.timezone.utc).strftime("%Y-%m-%d %H:%M UTC")
@@ -90,5 +127,5 @@ def render(out_dir: Path, sections: Sequence[tuple[str, str]], meta: Mapping[str
         f"<ol>{toc}</ol>{body}</body></html>\n"
     )
     out = Path(out_dir) / "index.html"
-    atomic_write_text(out, doc)
+    write_unless_only_stamps_changed(out, doc)
     return out

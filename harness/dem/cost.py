@@ -73,11 +73,32 @@ def committed_t_steady(fidelity: str, continued: bool, results: Path = RUN_RESUL
     scene's steady end state (a fresh averaging window, `starts.start_kind`) is left out: its
     time is the steady test's minimum window, not a relaxation."""
     out = []
-    for d in _committed(results):
+    ends = _entry_ends(results)
+    for p in sorted(Path(results).glob("dem_*/**/provenance.json")):
+        try:
+            d = json.loads(p.read_text())
+        except (OSError, json.JSONDecodeError):
+            continue
         name = (d.get("fidelity") or {}).get("name")
-        if name == fidelity and d.get("t_steady") is not None and bool(d.get("start_from")) == continued \
-                and start_kind(d.get("start_from"), d.get("scenario"), name, d.get("engine")) != "own end state":
+        own = start_kind(d.get("start_from"), d.get("scenario"), name, d.get("engine"),
+                         ends.get((name, d.get("engine"), p.parent.name), ())) == "own end state"
+        if name == fidelity and d.get("t_steady") is not None and bool(d.get("start_from")) == continued and not own:
             out.append(float(d["t_steady"]))
+    return out
+
+
+def _entry_ends(results: Path) -> dict[tuple, list[float]]:
+    """{(level, engine, filed scene): end times} of every committed entry, named sets included
+    (an entry continued from its own end state has its earlier window there)."""
+    out: dict[tuple, list[float]] = {}
+    for p in list(Path(results).glob("dem_*/*/*/provenance.json")) + list(Path(results).glob("variants/*/dem_*/*/*/provenance.json")):
+        try:
+            d = json.loads(p.read_text())
+        except (OSError, json.JSONDecodeError):
+            continue
+        if d.get("t_end") is not None:
+            out.setdefault(((d.get("fidelity") or {}).get("name"), d.get("engine"), p.parent.name), []).append(
+                float(d["t_end"]))
     return out
 
 

@@ -15,26 +15,37 @@ leave it out and follow the chain to its first run instead.
 'another run'
 >>> start_kind({"scenario": "en0.7-th26", "fidelity": "paper", "t": 1576.0}, "en0.7-th26", "paper")
 'own end state'
+
+Names change (an entry filed under another name than its run had, ``relabel.json`` beside it),
+so a start is also its own end state when its time is the end time of a committed entry of the
+same scene, level and engine (``ends``):
+
+>>> start_kind({"scenario": "en0.7-th26-base130", "fidelity": "paper", "t": 1576.0}, "en0.7-th26", "paper",
+...            ends=[1576.0])
+'own end state'
 """
 
 from __future__ import annotations
 
-from typing import Any
+from typing import Any, Iterable
 
 #: The kinds, in the words of the report's tables.
 KINDS = ("rest", "another run", "continuum", "own end state")
 
 
 def start_kind(start_from: dict[str, Any] | None, scenario: str, fidelity: str,
-               engine: str | None = None) -> str:
+               engine: str | None = None, ends: Iterable[float] = ()) -> str:
     """One of `KINDS` for a run of ``scenario`` at ``fidelity`` (on ``engine``) that started
-    from ``start_from`` (its provenance record; empty or None: from rest)."""
+    from ``start_from`` (its provenance record; empty or None: from rest); ``ends``: the end
+    times (d/g)^½ of the committed entries filed under the same scene, level and engine."""
     s = start_from or {}
     if not s:
         return "rest"
     if s.get("continuum"):
         return "continuum"
     same_engine = engine is None or s.get("engine", engine) == engine
-    if s.get("scenario") == scenario and s.get("fidelity") == fidelity and same_engine:
+    t = s.get("t")
+    at_an_end = t is not None and any(abs(float(t) - float(e)) < 1e-6 for e in ends)
+    if (s.get("scenario") == scenario or at_an_end) and s.get("fidelity") == fidelity and same_engine:
         return "own end state"
     return "another run"

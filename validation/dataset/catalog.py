@@ -4,6 +4,7 @@ standard errors, drift of its window, layering, the CG that made it) and the run
 
 from __future__ import annotations
 
+import json
 import math
 from pathlib import Path
 from typing import Any
@@ -98,6 +99,15 @@ def catalog(results_root: str | Path = RESULTS_DIR) -> dict[str, Any]:
                                        if p.is_dir()]
     rows, lay = [], {}
     today = cg_code()
+    ends: dict[tuple, list[float]] = {}  # end times of the entries of each filed scene, level, engine
+    for _, root in sets:
+        for fid, eng, sid in list_entries(root):
+            try:
+                t_end = json.loads((Path(root) / f"dem_{fid}" / eng / sid / "provenance.json").read_text()).get("t_end")
+            except (OSError, ValueError):
+                continue
+            if t_end is not None:
+                ends.setdefault((fid, eng, sid), []).append(float(t_end))
     for name, root in sets:
         for fid, eng, sid in list_entries(root):
             e = load_entry(root, fid, eng, sid)
@@ -110,7 +120,8 @@ def catalog(results_root: str | Path = RESULTS_DIR) -> dict[str, Any]:
             t_ok = _slab_T_valid(core, prov)
             rows.append({"set": name, "level": fid, "engine": eng, "scenario": sid, "status": st.get("status"),
                          "start": _start_label(src, eng),
-                         "start_kind": start_kind(src, prov.get("scenario") or sid, fid, prov.get("engine") or eng),
+                         "start_kind": start_kind(src, prov.get("scenario") or sid, fid, prov.get("engine") or eng,
+                                                    [t for t in ends.get((fid, eng, sid), []) if t != prov.get("t_end")]),
                          "t_steady": st.get("t_steady"), "t_averaged": st.get("t_averaged"),
                          "n_snapshots": st.get("n_snapshots"), "steps": st.get("steps"), "wall_s": st.get("wall_s"),
                          "nu_core": core.get("nu_core"), "T_core": core.get("T_core") if t_ok else None,

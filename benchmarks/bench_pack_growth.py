@@ -55,13 +55,13 @@ def pack_growth(repo: Path, a: str, b: str) -> dict:
     a_sha = _git(repo, "rev-parse", a).decode().strip()
     b_sha = _git(repo, "rev-parse", b).decode().strip()
     pack = _git(repo, "pack-objects", "--revs", "--thin", "--stdout", "-q", stdin=f"{b_sha}\n^{a_sha}\n".encode())
-    objs = _git(repo, "rev-list", "--objects", f"{a_sha}..{b_sha}").decode().splitlines()
+    objs = [ln.partition(" ") for ln in _git(repo, "rev-list", "--objects", f"{a_sha}..{b_sha}").decode().splitlines()]
+    named = [(sha, path) for sha, _, path in objs if path]  # not the commits and root trees
+    types = _git(repo, "cat-file", "--batch-check=%(objecttype)",
+                 stdin="".join(f"{sha}\n" for sha, _ in named).encode()).decode().split()
     by_area: dict[str, dict[str, int]] = {}
-    for line in objs:
-        sha, _, path = line.partition(" ")
-        if not path:
-            continue  # a commit or the root tree
-        if _git(repo, "cat-file", "-t", sha).decode().strip() != "blob":
+    for (sha, path), kind in zip(named, types):
+        if kind != "blob":
             continue
         raw = _git(repo, "cat-file", "blob", sha)
         rec = by_area.setdefault(area_of(path), {"blobs": 0, "bytes": 0, "zlib_bytes": 0})

@@ -198,22 +198,16 @@ def sharp_top(profiles: Mapping[str, Mapping[str, Any]], theta_deg: float, nu_co
 
     Returns ``measured`` (the keys of ``EKTModel.top_measured``), ``w``, ``basis``, and the
     statistical (``se``) and systematic (``sys``) errors of z_t, s_t and Q_t."""
-    names = dict(LADDER)
-    keys = ("z_t", "p_t", "nu_t", "T_t", "s_t", "Q_t")
-    if "w01" in profiles and "w025" in profiles:
-        fine = measured_top(profiles["w01"], theta_deg, nu_core)
-        prev = measured_top(profiles["w025"], theta_deg, nu_core)
-        v = values_at(profiles["w01"], fine["z_t"], theta_deg)
-        return {"measured": fine, "w": names["w01"],
-                "basis": "sharp interface: the p = 0.039 placement at w = 0.1 d (systematic: the change from w = 0.25 d)",
-                "se": {k: v.get(f"{k[:-2]}_t_se", float("nan")) for k in ("s_t", "Q_t")},
-                "sys": {k: abs(fine[k] - prev[k]) for k in keys}}
-    coarse = measured_top(profiles["w1"], theta_deg, nu_core)
-    v = values_at(profiles["w1"], coarse["z_t"], theta_deg)
-    return {"measured": coarse, "w": names["w1"],
-            "basis": "CG at w = 1 d (the entry has no w = 0.25 and 0.1 d profiles)",
-            "se": {k: v.get(f"{k[:-2]}_t_se", float("nan")) for k in ("s_t", "Q_t")},
-            "sys": {k: float("nan") for k in keys}}
+    sharp = "w01" in profiles and "w025" in profiles
+    name = "w01" if sharp else "w1"
+    top = measured_top(profiles[name], theta_deg, nu_core)
+    v = values_at(profiles[name], top["z_t"], theta_deg)
+    prev = measured_top(profiles["w025"], theta_deg, nu_core) if sharp else None
+    return {"measured": top, "w": dict(LADDER)[name],
+            "basis": "sharp interface: the p = 0.039 placement at w = 0.1 d (systematic: the change from w = 0.25 d)"
+            if sharp else "CG at w = 1 d (the entry has no w = 0.25 and 0.1 d profiles)",
+            "se": {k: v[f"{k}_se"] for k in ("s_t", "Q_t")},
+            "sys": {k: abs(top[k] - prev[k]) if prev else float("nan") for k in top}}
 
 
 def top_table(profile: Mapping[str, Any], theta_deg: float, nu_core: float,

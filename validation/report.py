@@ -76,8 +76,8 @@ def write_table(out_dir: Path, name: str, rows: Sequence[Mapping[str, Any]]) -> 
 
 #: The parts of the report's files that change with every build although the content does not:
 #: the code version, this build's wall time and its date (index.html), its wall time (summary.json).
-STAMPS = (re.compile(r"<tr><th>(code version|wall time of this run \(s\)|generated)</th><td>[^<]*</td></tr>"),
-          re.compile(r'"wall_s": [^,\n]*'))
+STAMPS = (re.compile(r"(<tr><th>(?:code version|wall time of this run \(s\)|generated)</th><td>)[^<]*"),
+          re.compile(r'("wall_s": )[^,\n]*'))
 
 
 def write_unless_only_stamps_changed(path: Path, text: str) -> bool:
@@ -97,7 +97,7 @@ def write_unless_only_stamps_changed(path: Path, text: str) -> bool:
 
     def masked(t: str) -> str:
         for rx in STAMPS:
-            t = rx.sub(lambda m: m.group(0).split("<td>")[0] if "<td>" in m.group(0) else '"wall_s"', t)
+            t = rx.sub(r"\1", t)
         return t
 
     if path.exists():

@@ -27,7 +27,7 @@ from harness import layout
 
 from . import fidelity as fid_mod
 from .contact import ContactParameters
-from .starts import start_kind
+from .starts import end_times, start_kind
 
 RUN_RESULTS = layout.RESULTS_DIR
 BENCH_RESULTS = layout.BENCH_DIR
@@ -37,14 +37,25 @@ def _n_particles(d: dict) -> int:
     return int(d.get("n_flowing", 0)) + int(d.get("n_base", 0))
 
 
-def _committed(results: Path):
-    # the entries' namespace dem_<level>/ only: the resume bundle (`layout.RESUME_DIR`, copies of
-    # runs in progress, not measurements) lies outside it
-    for p in sorted(Path(results).glob("dem_*/**/provenance.json")):
+def _read(paths) -> list[tuple[Path, dict]]:
+    out = []
+    for p in paths:
         try:
-            yield json.loads(p.read_text())
+            out.append((p, json.loads(p.read_text())))
         except (OSError, json.JSONDecodeError):
             continue
+    return out
+
+
+def _committed_with_paths(results: Path) -> list[tuple[Path, dict]]:
+    # the entries' namespace dem_<level>/ only: the resume bundle (`layout.RESUME_DIR`, copies of
+    # runs in progress, not measurements) lies outside it
+    return _read(sorted(Path(results).glob("dem_*/**/provenance.json")))
+
+
+def _committed(results: Path):
+    for _, d in _committed_with_paths(results):
+        yield d
 
 
 #: Committed runs within this factor of a scene's particle number set its rate (an engine's
@@ -72,33 +83,17 @@ def committed_t_steady(fidelity: str, continued: bool, results: Path = RUN_RESUL
     started from rest or from another state (``continued``). A run continued from its own
     scene's steady end state (a fresh averaging window, `starts.start_kind`) is left out: its
     time is the steady test's minimum window, not a relaxation."""
+    main = _committed_with_paths(results)
+    sets = _read(sorted(Path(results).glob("variants/*/dem_*/*/*/provenance.json")))
+    ends = end_times((((d.get("fidelity") or {}).get("name"), d.get("engine"), p.parent.name), d.get("t_end"))
+                     for p, d in main + sets)
     out = []
-    ends = _entry_ends(results)
-    for p in sorted(Path(results).glob("dem_*/**/provenance.json")):
-        try:
-            d = json.loads(p.read_text())
-        except (OSError, json.JSONDecodeError):
-            continue
+    for p, d in main:
         name = (d.get("fidelity") or {}).get("name")
         own = start_kind(d.get("start_from"), d.get("scenario"), name, d.get("engine"),
                          ends.get((name, d.get("engine"), p.parent.name), ())) == "own end state"
         if name == fidelity and d.get("t_steady") is not None and bool(d.get("start_from")) == continued and not own:
             out.append(float(d["t_steady"]))
-    return out
-
-
-def _entry_ends(results: Path) -> dict[tuple, list[float]]:
-    """{(level, engine, filed scene): end times} of every committed entry, named sets included
-    (an entry continued from its own end state has its earlier window there)."""
-    out: dict[tuple, list[float]] = {}
-    for p in list(Path(results).glob("dem_*/*/*/provenance.json")) + list(Path(results).glob("variants/*/dem_*/*/*/provenance.json")):
-        try:
-            d = json.loads(p.read_text())
-        except (OSError, json.JSONDecodeError):
-            continue
-        if d.get("t_end") is not None:
-            out.setdefault(((d.get("fidelity") or {}).get("name"), d.get("engine"), p.parent.name), []).append(
-                float(d["t_end"]))
     return out
 
 

@@ -29,6 +29,21 @@ from __future__ import annotations
 
 from typing import Any, Iterable
 
+def end_times(entries: Iterable[tuple[tuple[str, str, str], float | None]]) -> dict[tuple[str, str, str], list[float]]:
+    """{(level, engine, filed scene): end times} from ((level, engine, filed scene), t_end) pairs
+    of committed entries (named sets included: a fresh window's earlier one is kept there), the
+    ``ends`` that `start_kind` compares a start's time with.
+
+    >>> end_times([(("paper", "lammps", "a"), 10.0), (("paper", "lammps", "a"), 20.0), (("paper", "lammps", "b"), None)])
+    {('paper', 'lammps', 'a'): [10.0, 20.0]}
+    """
+    out: dict[tuple[str, str, str], list[float]] = {}
+    for key, t in entries:
+        if t is not None:
+            out.setdefault(key, []).append(float(t))
+    return out
+
+
 #: The kinds, in the words of the report's tables.
 KINDS = ("rest", "another run", "continuum", "own end state")
 

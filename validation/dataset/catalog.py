@@ -4,14 +4,13 @@ standard errors, drift of its window, layering, the CG that made it) and the run
 
 from __future__ import annotations
 
-import json
 import math
 from pathlib import Path
 from typing import Any
 
 import pandas as pd
 
-from harness.dem.starts import start_kind
+from harness.dem.starts import end_times, start_kind
 
 from .files import LAYERING_FILE, RESULTS_DIR, VARIANTS_DIR
 from .identity import cg_code
@@ -98,16 +97,8 @@ def catalog(results_root: str | Path = RESULTS_DIR) -> dict[str, Any]:
     sets = [("main", results_root)] + [(p.name, p) for p in sorted((results_root / VARIANTS_DIR).glob("*"))
                                        if p.is_dir()]
     rows, lay = [], {}
+    starts = []  # per row: its start record, the scene and engine its run had, its end time
     today = cg_code()
-    ends: dict[tuple, list[float]] = {}  # end times of the entries of each filed scene, level, engine
-    for _, root in sets:
-        for fid, eng, sid in list_entries(root):
-            try:
-                t_end = json.loads((Path(root) / f"dem_{fid}" / eng / sid / "provenance.json").read_text()).get("t_end")
-            except (OSError, ValueError):
-                continue
-            if t_end is not None:
-                ends.setdefault((fid, eng, sid), []).append(float(t_end))
     for name, root in sets:
         for fid, eng, sid in list_entries(root):
             e = load_entry(root, fid, eng, sid)
@@ -119,9 +110,7 @@ def catalog(results_root: str | Path = RESULTS_DIR) -> dict[str, Any]:
             src = prov.get("start_from") or {}
             t_ok = _slab_T_valid(core, prov)
             rows.append({"set": name, "level": fid, "engine": eng, "scenario": sid, "status": st.get("status"),
-                         "start": _start_label(src, eng),
-                         "start_kind": start_kind(src, prov.get("scenario") or sid, fid, prov.get("engine") or eng,
-                                                    [t for t in ends.get((fid, eng, sid), []) if t != prov.get("t_end")]),
+                         "start": _start_label(src, eng), "start_kind": None,  # below, once every end is known
                          "t_steady": st.get("t_steady"), "t_averaged": st.get("t_averaged"),
                          "n_snapshots": st.get("n_snapshots"), "steps": st.get("steps"), "wall_s": st.get("wall_s"),
                          "nu_core": core.get("nu_core"), "T_core": core.get("T_core") if t_ok else None,
@@ -135,9 +124,15 @@ def catalog(results_root: str | Path = RESULTS_DIR) -> dict[str, Any]:
                          "cg_current": e.cg_code == today if e.cg_code else None,
                          **window_drift(e.energy, prov.get("t_end"), st.get("t_averaged"), fid),
                          **series_errors(e)})
+            starts.append((src, prov.get("scenario") or sid, prov.get("engine") or eng, prov.get("t_end")))
             series = _layering_series(e)
             if series is not None:
                 lay[f"{sid} {fid} {eng}" + ("" if name == "main" else f" ({name})")] = series
+    # the kind of each start, once every entry's end time is known (a start at the end of an entry
+    # of the same filed scene is that entry's own end state, whatever its run was called)
+    ends = end_times(((r["level"], r["engine"], r["scenario"]), t_end) for r, (*_, t_end) in zip(rows, starts))
+    for r, (src, run_sid, run_eng, _) in zip(rows, starts):
+        r["start_kind"] = start_kind(src, run_sid, r["level"], run_eng, ends.get((r["level"], r["engine"], r["scenario"]), ()))
     return {"rows": rows, "layering": lay, "in_progress": in_progress(results_root)}
 
 
